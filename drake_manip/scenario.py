@@ -1,0 +1,292 @@
+"""Dataclass schema of a robot cell, loaded from YAML with Drake's `yaml_load_typed`.
+
+A scenario names everything the station builder needs: arm, end effector, camera, workspace
+(table, bins, basket), objects, and plant/simulator settings. Presets live in
+`drake_manip/scenarios/*.yaml`; `load_scenario` checks a file field by field first so that a
+malformed file fails with an error naming the file, the field and what was expected.
+"""
+
+from __future__ import annotations
+
+import dataclasses as dc
+import math
+import typing
+from pathlib import Path
+
+import yaml
+
+ARMS = ("ur5e", "ur10", "baxter")
+END_EFFECTORS = ("parallel_gripper", "suction")
+DEPTH_NOISE_MODELS = ("none", "d415")
+CONTACT_APPROXIMATIONS = ("lagged", "sap", "similar", "tamsi")
+CONTACT_MODELS = ("point", "hydroelastic_with_fallback")
+
+PRESETS_DIR = Path(__file__).parent / "scenarios"
+
+
+class ScenarioError(ValueError):
+    """A scenario file or object that does not match the schema."""
+
+
+@dc.dataclass
+class ArmConfig:
+    """Which arm, where its base sits (None: the arm's default) and its start configuration."""
+
+    model: str = "ur5e"
+    side: str = "right"
+    base_xyz: typing.Optional[list[float]] = None
+    base_rpy_deg: typing.Optional[list[float]] = None
+    initial_q: typing.Optional[list[float]] = None
+
+
+@dc.dataclass
+class EndEffectorConfig:
+    """A parallel gripper (stroke, finger size, force limit) or a suction cup (cup size, load)."""
+
+    type: str = "parallel_gripper"
+    stroke: float = 0.110
+    finger_length: float = 0.05
+    finger_width: float = 0.02
+    finger_thickness: float = 0.01
+    max_force: float = 40.0
+    cup_radius: float = 0.015
+    cup_length: float = 0.10
+    max_load: float = 15.0
+    seal_angle_deg: float = 25.0
+
+
+@dc.dataclass
+class CameraConfig:
+    """A pinhole RGB-D camera at `position` looking at `target`; cx/cy None means image centre."""
+
+    width: int = 640
+    height: int = 480
+    fx: float = 618.6
+    fy: float = 618.6
+    cx: typing.Optional[float] = None
+    cy: typing.Optional[float] = None
+    position: list[float] = dc.field(default_factory=lambda: [0.5, 0.0, 0.75])
+    target: list[float] = dc.field(default_factory=lambda: [0.5, 0.0, 0.0])
+    up: list[float] = dc.field(default_factory=lambda: [1.0, 0.0, 0.0])
+    depth_range: list[float] = dc.field(default_factory=lambda: [0.1, 2.0])
+    depth_noise: str = "none"
+    noise_seed: int = 0
+
+
+@dc.dataclass
+class BinConfig:
+    """An open box on the table: centre of its floor, inner size (x, y, height), wall thickness."""
+
+    name: str = "bin"
+    center_xy: list[float] = dc.field(default_factory=lambda: [0.5, 0.0])
+    inner_size: list[float] = dc.field(default_factory=lambda: [0.3, 0.3, 0.1])
+    wall: float = 0.01
+
+
+@dc.dataclass
+class WorkspaceConfig:
+    """Table (top surface at z = table_height), the square workspace, bins and a placement basket."""
+
+    table_size: list[float] = dc.field(default_factory=lambda: [1.6, 1.6])
+    table_center_xy: list[float] = dc.field(default_factory=lambda: [0.3, 0.0])
+    table_height: float = 0.0
+    bounds_min: list[float] = dc.field(default_factory=lambda: [0.276, -0.224])
+    bounds_max: list[float] = dc.field(default_factory=lambda: [0.724, 0.224])
+    bins: list[BinConfig] = dc.field(default_factory=list)
+    basket: typing.Optional[BinConfig] = None
+
+
+@dc.dataclass
+class ObjectsConfig:
+    """Which object set, how many, the seed, where they are dropped and whether into a drop box."""
+
+    set: str = "toy_blocks"
+    count: int = 0
+    seed: int = 0
+    difficulty: float = 0.5
+    spawn_min: typing.Optional[list[float]] = None
+    spawn_max: typing.Optional[list[float]] = None
+    drop_box: bool = False
+
+
+@dc.dataclass
+class PlantSettings:
+    """Discrete MultibodyPlant settings (DESIGN: SAP, 1-5 ms)."""
+
+    time_step: float = 0.002
+    contact_approximation: str = "lagged"
+    contact_model: str = "point"
+
+
+@dc.dataclass
+class SimulatorSettings:
+    """Simulator settings; 0 realtime rate means as fast as possible (headless training)."""
+
+    target_realtime_rate: float = 0.0
+
+
+@dc.dataclass
+class Scenario:
+    """A whole robot cell."""
+
+    name: str = "cell"
+    arm: ArmConfig = dc.field(default_factory=ArmConfig)
+    end_effector: EndEffectorConfig = dc.field(default_factory=EndEffectorConfig)
+    camera: CameraConfig = dc.field(default_factory=CameraConfig)
+    workspace: WorkspaceConfig = dc.field(default_factory=WorkspaceConfig)
+    objects: ObjectsConfig = dc.field(default_factory=ObjectsConfig)
+    plant: PlantSettings = dc.field(default_factory=PlantSettings)
+    simulator: SimulatorSettings = dc.field(default_factory=SimulatorSettings)
+
+
+def preset_names() -> list[str]:
+    """Names of the scenario presets shipped with the package."""
+    return sorted(p.stem for p in PRESETS_DIR.glob("*.yaml"))
+
+
+def load_scenario(path_or_preset: str | Path) -> Scenario:
+    """Load a scenario from a YAML file, or a preset by name (see `preset_names()`)."""
+    path = Path(path_or_preset)
+    if not path.suffix and not path.exists():
+        path = PRESETS_DIR / f"{path_or_preset}.yaml"
+        if not path.exists():
+            raise ScenarioError(
+                f"no scenario file or preset named {str(path_or_preset)!r}; presets: {preset_names()}"
+            )
+    if not path.exists():
+        raise ScenarioError(f"{path}: scenario file not found")
+    text = path.read_text()
+    return parse_scenario(text, source=str(path))
+
+
+def parse_scenario(text: str, source: str = "<string>") -> Scenario:
+    """Parse YAML text into a validated Scenario; errors name `source` and the field."""
+    try:
+        data = yaml.safe_load(text)
+    except yaml.YAMLError as e:
+        raise ScenarioError(f"{source}: not valid YAML: {e}") from None
+    if data is None:
+        data = {}
+    _check_fields(Scenario, data, source, "")
+    from pydrake.common.yaml import yaml_load_typed
+
+    scenario = yaml_load_typed(schema=Scenario, data=text or "{}", defaults=Scenario())
+    validate(scenario, source)
+    return scenario
+
+
+def _type_name(tp) -> str:
+    return getattr(tp, "__name__", str(tp))
+
+
+def _check_fields(schema, data, source: str, path: str) -> None:
+    """Walk raw YAML against the dataclass types so errors can name the exact field."""
+    where = path or "top level"
+    if not isinstance(data, dict):
+        raise ScenarioError(
+            f"{source}: field '{where}': expected a mapping for {schema.__name__}, got {data!r}"
+        )
+    fields = {f.name: f for f in dc.fields(schema)}
+    hints = typing.get_type_hints(schema)
+    for key, value in data.items():
+        if key not in fields:
+            raise ScenarioError(
+                f"{source}: field '{path + '.' if path else ''}{key}' is unknown; "
+                f"expected one of {sorted(fields)}"
+            )
+        _check_value(hints[key], value, source, f"{path + '.' if path else ''}{key}")
+
+
+def _check_value(tp, value, source: str, path: str) -> None:
+    origin = typing.get_origin(tp)
+    args = typing.get_args(tp)
+    if origin is typing.Union:
+        if value is None and type(None) in args:
+            return
+        tp = next(a for a in args if a is not type(None))
+        origin, args = typing.get_origin(tp), typing.get_args(tp)
+    if dc.is_dataclass(tp):
+        _check_fields(tp, value, source, path)
+    elif origin is list:
+        if not isinstance(value, list):
+            raise ScenarioError(f"{source}: field '{path}': expected a list, got {value!r}")
+        for i, item in enumerate(value):
+            _check_value(args[0], item, source, f"{path}[{i}]")
+    elif tp is float:
+        if isinstance(value, bool) or not isinstance(value, (int, float)):
+            raise ScenarioError(f"{source}: field '{path}': expected a number, got {value!r}")
+    elif tp is int or tp is bool or tp is str:
+        ok = isinstance(value, tp) and not (tp is int and isinstance(value, bool))
+        if not ok:
+            raise ScenarioError(
+                f"{source}: field '{path}': expected {_type_name(tp)}, got {value!r}"
+            )
+
+
+def _require(condition: bool, source: str, field: str, expected: str, got) -> None:
+    if not condition:
+        raise ScenarioError(f"{source}: field '{field}': expected {expected}, got {got!r}")
+
+
+def _require_len(values, n: int, source: str, field: str) -> None:
+    if values is not None:
+        _require(len(values) == n, source, field, f"{n} numbers", values)
+        _require(all(math.isfinite(v) for v in values), source, field, "finite numbers", values)
+
+
+def validate(s: Scenario, source: str = "<scenario>") -> None:
+    """Check values (not just types): choices, vector lengths, positive sizes."""
+    _require(s.arm.model in ARMS, source, "arm.model", f"one of {ARMS}", s.arm.model)
+    _require(s.arm.side in ("left", "right"), source, "arm.side", "'left' or 'right'", s.arm.side)
+    _require_len(s.arm.base_xyz, 3, source, "arm.base_xyz")
+    _require_len(s.arm.base_rpy_deg, 3, source, "arm.base_rpy_deg")
+    ee = s.end_effector
+    _require(ee.type in END_EFFECTORS, source, "end_effector.type", f"one of {END_EFFECTORS}", ee.type)
+    for name in ("stroke", "finger_length", "finger_width", "finger_thickness", "max_force",
+                 "cup_radius", "cup_length", "max_load"):
+        value = getattr(ee, name)
+        _require(value > 0, source, f"end_effector.{name}", "a positive number", value)
+    cam = s.camera
+    _require(cam.width > 0 and cam.height > 0, source, "camera.width/height", "positive sizes",
+             (cam.width, cam.height))
+    _require(cam.fx > 0 and cam.fy > 0, source, "camera.fx/fy", "positive focal lengths",
+             (cam.fx, cam.fy))
+    for name in ("position", "target", "up"):
+        _require_len(getattr(cam, name), 3, source, f"camera.{name}")
+    _require_len(cam.depth_range, 2, source, "camera.depth_range")
+    _require(0 < cam.depth_range[0] < cam.depth_range[1], source, "camera.depth_range",
+             "0 < near < far", cam.depth_range)
+    _require(cam.depth_noise in DEPTH_NOISE_MODELS, source, "camera.depth_noise",
+             f"one of {DEPTH_NOISE_MODELS}", cam.depth_noise)
+    ws = s.workspace
+    _require_len(ws.table_size, 2, source, "workspace.table_size")
+    _require_len(ws.table_center_xy, 2, source, "workspace.table_center_xy")
+    _require_len(ws.bounds_min, 2, source, "workspace.bounds_min")
+    _require_len(ws.bounds_max, 2, source, "workspace.bounds_max")
+    _require(all(a < b for a, b in zip(ws.bounds_min, ws.bounds_max)), source,
+             "workspace.bounds_min/bounds_max", "min < max in x and y", (ws.bounds_min, ws.bounds_max))
+    bins = list(ws.bins) + ([ws.basket] if ws.basket else [])
+    for i, b in enumerate(bins):
+        field = f"workspace.bins[{i}]" if i < len(ws.bins) else "workspace.basket"
+        _require_len(b.center_xy, 2, source, f"{field}.center_xy")
+        _require_len(b.inner_size, 3, source, f"{field}.inner_size")
+        _require(all(v > 0 for v in b.inner_size) and b.wall > 0, source, field,
+                 "positive inner_size and wall", (b.inner_size, b.wall))
+    names = [b.name for b in bins]
+    _require(len(set(names)) == len(names), source, "workspace.bins[*].name", "unique names", names)
+    obj = s.objects
+    from drake_manip.objects import OBJECT_SETS
+
+    _require(obj.set in OBJECT_SETS, source, "objects.set", f"one of {OBJECT_SETS}", obj.set)
+    _require(obj.count >= 0, source, "objects.count", "a count >= 0", obj.count)
+    _require(0.0 <= obj.difficulty <= 1.0, source, "objects.difficulty", "a value in [0, 1]",
+             obj.difficulty)
+    _require_len(obj.spawn_min, 2, source, "objects.spawn_min")
+    _require_len(obj.spawn_max, 2, source, "objects.spawn_max")
+    pl = s.plant
+    _require(0 < pl.time_step <= 0.01, source, "plant.time_step", "a step in (0, 0.01] s", pl.time_step)
+    _require(pl.contact_approximation in CONTACT_APPROXIMATIONS, source,
+             "plant.contact_approximation", f"one of {CONTACT_APPROXIMATIONS}",
+             pl.contact_approximation)
+    _require(pl.contact_model in CONTACT_MODELS, source, "plant.contact_model",
+             f"one of {CONTACT_MODELS}", pl.contact_model)

@@ -1,0 +1,27 @@
+# Chapter 5 simulation: UR5e with a 140 mm stroke parallel gripper (like a Robotiq 2F-140),
+# an RGB-D camera over the workspace and a placement basket beside it.
+name: grasping_cell
+arm: {model: ur5e}
+end_effector:
+  type: parallel_gripper
+  stroke: 0.140
+  finger_length: 0.06
+  finger_width: 0.025
+  max_force: 60.0
+camera:
+  width: 640
+  height: 480
+  fx: 618.6
+  fy: 618.6
+  position: [0.5, 0.0, 0.75]
+  target: [0.5, 0.0, 0.0]
+  up: [1.0, 0.0, 0.0]
+  depth_range: [0.1, 2.0]
+workspace:
+  table_size: [1.6, 1.6]
+  table_center_xy: [0.3, 0.0]
+  bounds_min: [0.3, -0.2]
+  bounds_max: [0.7, 0.2]
+  basket: {name: basket, center_xy: [0.05, -0.5], inner_size: [0.3, 0.3, 0.12], wall: 0.01}
+objects: {set: household, count: 10, seed: 0, drop_box: true}
+plant: {time_step: 0.002, contact_approximation: lagged}

@@ -1,0 +1,26 @@
+# Chapter 6 simulation: UR5e with an RG2-like gripper (110 mm stroke), the 0.448 m square
+# workspace in front of the robot, a 640x480 camera with fx = fy = 618.6.
+name: rl_cell
+arm: {model: ur5e}
+end_effector:
+  type: parallel_gripper
+  stroke: 0.110
+  finger_length: 0.05
+  finger_width: 0.02
+  max_force: 40.0
+camera:
+  width: 640
+  height: 480
+  fx: 618.6
+  fy: 618.6
+  position: [0.5, 0.0, 0.75]
+  target: [0.5, 0.0, 0.0]
+  up: [1.0, 0.0, 0.0]
+  depth_range: [0.1, 2.0]
+workspace:
+  table_size: [1.6, 1.6]
+  table_center_xy: [0.3, 0.0]
+  bounds_min: [0.276, -0.224]
+  bounds_max: [0.724, 0.224]
+objects: {set: toy_blocks, count: 10, seed: 0}
+plant: {time_step: 0.002, contact_approximation: lagged}

@@ -1,0 +1,334 @@
+"""Builds the robot cell Diagram from a Scenario and exports its ports by what they carry.
+
+Exported inputs: `arm_command` ([q_d; v_d] of the controlled joints), `end_effector_command`
+(gripper opening width in m, or suction on > 0.5). Exported outputs: `arm_state`,
+`end_effector_state`, `color_image`, `depth_image`, `label_image`, `camera_pose` (X_WC),
+`camera_intrinsics` (CameraInfo), `object_poses` ({name: X_WO}), `body_poses`, `plant_state`,
+`query_object`, `contact_results`.
+"""
+
+from __future__ import annotations
+
+import dataclasses as dc
+
+import numpy as np
+from pydrake.common.value import AbstractValue
+from pydrake.geometry import (
+    ClippingRange,
+    ColorRenderCamera,
+    DepthRange,
+    DepthRenderCamera,
+    MakeRenderEngineVtk,
+    RenderCameraCore,
+    RenderEngineVtkParams,
+    SceneGraph,
+)
+from pydrake.math import RigidTransform, RollPitchYaw, RotationMatrix
+from pydrake.multibody.parsing import Parser
+from pydrake.multibody.plant import AddMultibodyPlant, MultibodyPlant, MultibodyPlantConfig
+from pydrake.systems.analysis import Simulator
+from pydrake.systems.framework import Diagram, DiagramBuilder
+from pydrake.systems.primitives import ConstantValueSource
+from pydrake.systems.sensors import CameraInfo, RgbdSensor
+
+from drake_manip import assets, objects
+from drake_manip.robots import DEFAULT_BASE_POSES, ArmModel, add_arm
+from drake_manip.scenario import BinConfig, Scenario
+from drake_manip.systems.arm_interface import ArmInterface
+from drake_manip.systems.depth_noise import DepthNoise
+from drake_manip.systems.gripper import ParallelGripperController
+from drake_manip.systems.object_poses import ObjectPoses
+from drake_manip.systems.suction import SuctionCup, SuctionTarget
+
+RENDERER = "vtk"
+PALM_HEIGHT = 0.03
+FINGER_GAINS = (2000.0, 40.0)
+
+
+@dc.dataclass
+class Station:
+    """The built cell: the Diagram plus the handles scripts need to drive and inspect it."""
+
+    scenario: Scenario
+    diagram: Diagram
+    plant: MultibodyPlant
+    scene_graph: SceneGraph
+    arm: ArmModel
+    end_effector: object  # ModelInstanceIndex of the gripper or suction cup
+    tool_frame: object  # Frame T: gripper tcp or cup tip, +z along the approach
+    objects: list[objects.ObjectSpec]
+    object_instances: list
+    drop_box: object | None
+    camera_info: CameraInfo
+    X_WC: RigidTransform
+    bins: dict[str, BinConfig]
+
+    def create_simulator(self) -> Simulator:
+        """A Simulator on a fresh context, with the arm commanded to hold its start pose."""
+        simulator = Simulator(self.diagram)
+        simulator.set_target_realtime_rate(self.scenario.simulator.target_realtime_rate)
+        context = simulator.get_mutable_context()
+        self.set_default_commands(context)
+        simulator.Initialize()
+        return simulator
+
+    def set_default_commands(self, context) -> None:
+        """Fix the command inputs to hold the start configuration with the gripper open / suction off."""
+        q0 = self.initial_q()
+        plant_context = self.plant.GetMyMutableContextFromRoot(context)
+        for name, q in zip(self.arm.joint_names, q0):
+            self.plant.GetJointByName(name, self.arm.model_instance).set_angle(plant_context, q)
+        self.diagram.GetInputPort("arm_command").FixValue(
+            context, np.concatenate([q0, np.zeros_like(q0)]))
+        ee = self.scenario.end_effector
+        self.diagram.GetInputPort("end_effector_command").FixValue(
+            context, [ee.stroke if ee.type == "parallel_gripper" else 0.0])
+        if ee.type == "parallel_gripper":
+            for joint in ("left_finger_joint", "right_finger_joint"):
+                self.plant.GetJointByName(joint, self.end_effector).set_translation(
+                    plant_context, ee.stroke / 2)
+
+    def initial_q(self) -> np.ndarray:
+        """The arm's start configuration: the scenario's `initial_q`, else the arm's home."""
+        q = self.scenario.arm.initial_q
+        return np.array(q, dtype=float) if q is not None else np.array(self.arm.home_q, dtype=float)
+
+    def object_body(self, i: int):
+        """The free body of object i."""
+        return objects.object_body(self.plant, self.object_instances[i])
+
+    def spawn_objects(self, simulator: Simulator, rng: np.random.Generator | None = None) -> float:
+        """Drop the scenario's objects at random poses over the spawn region and let them settle.
+
+        With `objects.drop_box`, they fall into the drop box, settle, and the box is removed
+        (the clutter protocol). Returns the simulated time spent settling.
+        """
+        cfg = self.scenario.objects
+        rng = rng if rng is not None else np.random.default_rng(cfg.seed)
+        lo, hi = self.spawn_region()
+        z = self.scenario.workspace.table_height
+        poses = objects.sample_drop_poses(self.objects, lo, hi, z, rng)
+        context = simulator.get_mutable_context()
+        plant_context = self.plant.GetMyMutableContextFromRoot(context)
+        for spec, instance, X_WO in zip(self.objects, self.object_instances, poses):
+            body = objects.object_body(self.plant, instance)
+            self.plant.SetFreeBodyPose(plant_context, body, X_WO)
+            self.plant.SetFreeBodySpatialVelocity(body, _zero_velocity(), plant_context)
+        settle_kwargs = dict(z_floor=z - 0.05)
+        t = objects.settle(simulator, self.plant, self.object_instances, **settle_kwargs)
+        if self.drop_box is not None:
+            objects.remove_drop_box(self.plant, plant_context, self.drop_box)
+            t += objects.settle(simulator, self.plant, self.object_instances, **settle_kwargs)
+        return t
+
+    def spawn_region(self) -> tuple[np.ndarray, np.ndarray]:
+        """The xy rectangle objects are dropped over (drop box footprint, or the configured one)."""
+        cfg, ws = self.scenario.objects, self.scenario.workspace
+        lo = np.array(cfg.spawn_min if cfg.spawn_min is not None else ws.bounds_min, dtype=float)
+        hi = np.array(cfg.spawn_max if cfg.spawn_max is not None else ws.bounds_max, dtype=float)
+        if self.drop_box is not None:
+            center, half = (lo + hi) / 2, drop_box_inner_size(self.scenario) / 2 - 0.03
+            lo, hi = center - half, center + half
+        return lo, hi
+
+
+def _zero_velocity():
+    from pydrake.multibody.math import SpatialVelocity
+
+    return SpatialVelocity(np.zeros(3), np.zeros(3))
+
+
+def drop_box_inner_size(scenario: Scenario) -> np.ndarray:
+    """The clutter drop box covers half the workspace width, so objects land close together."""
+    ws = scenario.workspace
+    size = np.subtract(ws.bounds_max, ws.bounds_min)
+    return np.full(2, 0.5 * float(np.min(size)))
+
+
+def look_at(position, target, up) -> RigidTransform:
+    """X_WC of a camera at `position` looking at `target` (Drake camera frame: +z out of the lens,
+    +x right, +y down in the image), with `up` the world direction shown at the top of the image."""
+    p_WC = np.asarray(position, dtype=float)
+    z = np.asarray(target, dtype=float) - p_WC
+    z /= np.linalg.norm(z)
+    x = np.cross(z, np.asarray(up, dtype=float))
+    if np.linalg.norm(x) < 1e-6:
+        raise ValueError(f"camera 'up' {list(up)} is parallel to the viewing direction {list(z)}")
+    x /= np.linalg.norm(x)
+    y = np.cross(z, x)
+    return RigidTransform(RotationMatrix(np.column_stack([x, y, z])), p_WC)
+
+
+def camera_info(scenario: Scenario) -> CameraInfo:
+    """The camera intrinsics of the scenario (principal point at the centre unless given)."""
+    c = scenario.camera
+    cx = c.cx if c.cx is not None else (c.width - 1) / 2.0
+    cy = c.cy if c.cy is not None else (c.height - 1) / 2.0
+    return CameraInfo(c.width, c.height, c.fx, c.fy, cx, cy)
+
+
+def _add_end_effector(plant, parser, scenario: Scenario, arm: ArmModel):
+    ee = scenario.end_effector
+    if ee.type == "parallel_gripper":
+        sdf = assets.render(
+            "parallel_gripper.sdf",
+            palm_x=ee.finger_width + 0.02,
+            palm_y=ee.stroke + 2 * ee.finger_thickness + 0.02,
+            palm_height=PALM_HEIGHT,
+            palm_half_height=PALM_HEIGHT / 2,
+            finger_width=ee.finger_width,
+            finger_thickness=ee.finger_thickness,
+            finger_half_thickness=ee.finger_thickness / 2,
+            finger_length=ee.finger_length,
+            finger_center_z=PALM_HEIGHT + ee.finger_length / 2,
+            half_stroke=ee.stroke / 2,
+            max_force=ee.max_force,
+            finger_kp=FINGER_GAINS[0],
+            finger_kd=FINGER_GAINS[1],
+            tcp_z=PALM_HEIGHT + ee.finger_length - 0.01,
+        )
+        base, tool = "palm", "tcp"
+    else:
+        sdf = assets.render("suction_cup.sdf", cup_radius=ee.cup_radius, cup_length=ee.cup_length,
+                            cup_half_length=ee.cup_length / 2)
+        base, tool = "cup", "tip"
+    (instance,) = parser.AddModelsFromString(sdf, "sdf")
+    plant.WeldFrames(arm.tool_frame, plant.GetFrameByName(base, instance))
+    plant.set_gravity_enabled(instance, False)
+    return instance, plant.GetFrameByName(tool, instance)
+
+
+def _add_fixtures(plant, parser, scenario: Scenario) -> dict[str, BinConfig]:
+    ws = scenario.workspace
+    sdf = assets.render("table.sdf", size_x=float(ws.table_size[0]), size_y=float(ws.table_size[1]))
+    (table,) = parser.AddModelsFromString(sdf, "sdf")
+    plant.WeldFrames(plant.world_frame(), plant.GetFrameByName("top", table),
+                     RigidTransform([*ws.table_center_xy, ws.table_height]))
+    bins = {b.name: b for b in ws.bins}
+    if ws.basket is not None:
+        bins[ws.basket.name] = ws.basket
+    for b in bins.values():
+        (instance,) = parser.AddModelsFromString(assets.bin_sdf(b.name, b.inner_size, b.wall), "sdf")
+        plant.WeldFrames(plant.world_frame(), plant.GetFrameByName("bin", instance),
+                         RigidTransform([*b.center_xy, ws.table_height + b.wall]))
+    return bins
+
+
+def _arm_base_pose(scenario: Scenario) -> RigidTransform:
+    cfg = scenario.arm
+    X = DEFAULT_BASE_POSES[cfg.model]
+    if cfg.base_xyz is None and cfg.base_rpy_deg is None:
+        return X
+    rpy = RollPitchYaw(np.deg2rad(cfg.base_rpy_deg)) if cfg.base_rpy_deg is not None else X.rotation()
+    p = cfg.base_xyz if cfg.base_xyz is not None else X.translation()
+    return RigidTransform(rpy, p)
+
+
+def build_station(scenario: Scenario, *, meshcat=None) -> Station:
+    """Build the cell's Diagram; pass a Meshcat to watch it (never needed headless)."""
+    builder = DiagramBuilder()
+    config = MultibodyPlantConfig(
+        time_step=scenario.plant.time_step,
+        discrete_contact_approximation=scenario.plant.contact_approximation,
+        contact_model=scenario.plant.contact_model,
+    )
+    plant, scene_graph = AddMultibodyPlant(config, builder)
+    parser = Parser(plant)
+    parser.package_map().AddPackageXml(str(assets.PACKAGE_XML))
+    bins = _add_fixtures(plant, parser, scenario)
+    arm = add_arm(plant, scenario.arm.model, _arm_base_pose(scenario), side=scenario.arm.side)
+    ee_instance, tool_frame = _add_end_effector(plant, parser, scenario, arm)
+    cfg = scenario.objects
+    specs = (objects.make_objects(cfg.set, cfg.count, np.random.default_rng(cfg.seed),
+                                  difficulty=cfg.difficulty) if cfg.count > 0 else [])
+    instances = objects.add_objects(plant, specs) if specs else []
+    drop_box = None
+    if cfg.drop_box and specs:
+        inner = drop_box_inner_size(scenario)
+        (drop_box,) = parser.AddModelsFromString(objects.drop_box_sdf(inner, 0.15), "sdf")
+    plant.Finalize()
+    if drop_box is not None:
+        lo, hi = np.array(scenario.workspace.bounds_min), np.array(scenario.workspace.bounds_max)
+        center = (lo + hi) / 2
+        objects.place_drop_box(plant, drop_box, [*center, scenario.workspace.table_height])
+
+    arm_io = builder.AddNamedSystem("arm_interface", ArmInterface(plant, arm))
+    builder.Connect(plant.get_state_output_port(arm.model_instance), arm_io.get_input_port(1))
+    builder.Connect(arm_io.get_output_port(0), plant.get_desired_state_input_port(arm.model_instance))
+    builder.ExportInput(arm_io.get_input_port(0), "arm_command")
+    builder.ExportOutput(arm_io.get_output_port(1), "arm_state")
+    _connect_end_effector(builder, plant, scene_graph, scenario, ee_instance, tool_frame, instances)
+
+    info = camera_info(scenario)
+    X_WC = look_at(scenario.camera.position, scenario.camera.target, scenario.camera.up)
+    _add_camera(builder, scene_graph, scenario, info, X_WC)
+
+    poses = builder.AddNamedSystem("object_poses", ObjectPoses(
+        {spec.name: int(objects.object_body(plant, inst).index())
+         for spec, inst in zip(specs, instances)}))
+    builder.Connect(plant.get_body_poses_output_port(), poses.get_input_port(0))
+    builder.ExportOutput(poses.get_output_port(0), "object_poses")
+    builder.ExportOutput(plant.get_body_poses_output_port(), "body_poses")
+    builder.ExportOutput(plant.get_state_output_port(), "plant_state")
+    builder.ExportOutput(scene_graph.get_query_output_port(), "query_object")
+    builder.ExportOutput(plant.get_contact_results_output_port(), "contact_results")
+    if meshcat is not None:
+        from pydrake.visualization import AddDefaultVisualization
+
+        AddDefaultVisualization(builder, meshcat)
+    diagram = builder.Build()
+    diagram.set_name(scenario.name)
+    return Station(scenario, diagram, plant, scene_graph, arm, ee_instance, tool_frame, specs,
+                   instances, drop_box, info, X_WC, bins)
+
+
+def _connect_end_effector(builder, plant, scene_graph, scenario, ee_instance, tool_frame, instances):
+    ee = scenario.end_effector
+    if ee.type == "parallel_gripper":
+        gripper = builder.AddNamedSystem("gripper", ParallelGripperController(ee.stroke))
+        builder.Connect(plant.get_state_output_port(ee_instance), gripper.get_input_port(1))
+        builder.Connect(gripper.get_output_port(0), plant.get_desired_state_input_port(ee_instance))
+        builder.ExportInput(gripper.get_input_port(0), "end_effector_command")
+        builder.ExportOutput(gripper.get_output_port(1), "end_effector_state")
+        return
+    targets = []
+    for instance in instances:
+        body = objects.object_body(plant, instance)
+        inertia = body.default_rotational_inertia().CalcPrincipalMomentsOfInertia()
+        targets.append(SuctionTarget(body.index(), tuple(plant.GetCollisionGeometriesForBody(body)),
+                                     body.default_mass(), float(np.max(inertia))))
+    cup = plant.GetBodyByName("cup", ee_instance)
+    suction = builder.AddNamedSystem("suction", SuctionCup(
+        cup.index(), tool_frame.GetFixedPoseInBodyFrame(), targets, max_load=ee.max_load,
+        seal_angle=np.deg2rad(ee.seal_angle_deg)))
+    builder.Connect(plant.get_body_poses_output_port(), suction.GetInputPort("body_poses"))
+    builder.Connect(plant.get_body_spatial_velocities_output_port(),
+                    suction.GetInputPort("body_spatial_velocities"))
+    builder.Connect(scene_graph.get_query_output_port(), suction.GetInputPort("query_object"))
+    builder.Connect(suction.GetOutputPort("spatial_forces"), plant.get_applied_spatial_force_input_port())
+    builder.ExportInput(suction.GetInputPort("suction_command"), "end_effector_command")
+    builder.ExportOutput(suction.GetOutputPort("suction_state"), "end_effector_state")
+
+
+def _add_camera(builder, scene_graph, scenario: Scenario, info: CameraInfo, X_WC: RigidTransform):
+    scene_graph.AddRenderer(RENDERER, MakeRenderEngineVtk(RenderEngineVtkParams()))
+    near, far = scenario.camera.depth_range
+    core = RenderCameraCore(RENDERER, info, ClippingRange(0.5 * near, 2.0 * far), RigidTransform())
+    sensor = builder.AddNamedSystem("camera", RgbdSensor(
+        scene_graph.world_frame_id(), X_WC, ColorRenderCamera(core, False),
+        DepthRenderCamera(core, DepthRange(near, far))))
+    builder.Connect(scene_graph.get_query_output_port(), sensor.query_object_input_port())
+    builder.ExportOutput(sensor.color_image_output_port(), "color_image")
+    builder.ExportOutput(sensor.label_image_output_port(), "label_image")
+    depth = sensor.depth_image_32F_output_port()
+    if scenario.camera.depth_noise == "d415":
+        noise = builder.AddNamedSystem("depth_noise", DepthNoise(
+            info.width(), info.height(), seed=scenario.camera.noise_seed))
+        builder.Connect(depth, noise.get_input_port(0))
+        depth = noise.get_output_port(0)
+    builder.ExportOutput(depth, "depth_image")
+    pose = builder.AddNamedSystem("camera_pose", ConstantValueSource(AbstractValue.Make(X_WC)))
+    builder.ExportOutput(pose.get_output_port(0), "camera_pose")
+    intrinsics = builder.AddNamedSystem("camera_intrinsics",
+                                        ConstantValueSource(AbstractValue.Make(info)))
+    builder.ExportOutput(intrinsics.get_output_port(0), "camera_intrinsics")

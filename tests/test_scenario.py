@@ -1,0 +1,63 @@
+"""Scenario files: presets load, malformed files fail naming file, field and expectation."""
+
+import pytest
+
+from drake_manip.scenario import Scenario, ScenarioError, load_scenario, parse_scenario, preset_names
+
+PRESETS = ("grasping_cell", "rl_cell", "suction_cell", "baxter_bench")
+
+
+def test_all_four_presets_ship_and_load():
+    assert set(PRESETS) <= set(preset_names())
+    for name in PRESETS:
+        s = load_scenario(name)
+        assert isinstance(s, Scenario) and s.name == name
+
+
+def test_preset_values_follow_the_dissertation_setups():
+    assert load_scenario("grasping_cell").end_effector.stroke == pytest.approx(0.140)
+    rl = load_scenario("rl_cell")
+    assert rl.end_effector.stroke == pytest.approx(0.110)
+    assert (rl.camera.width, rl.camera.height) == (640, 480)
+    assert rl.camera.fx == pytest.approx(618.6)
+    side = [hi - lo for lo, hi in zip(rl.workspace.bounds_min, rl.workspace.bounds_max)]
+    assert side == pytest.approx([0.448, 0.448])
+    suction = load_scenario("suction_cell")
+    assert suction.arm.model == "ur10" and suction.end_effector.type == "suction"
+    assert len(suction.workspace.bins) == 2
+    assert load_scenario("baxter_bench").arm.model == "baxter"
+
+
+@pytest.mark.parametrize(
+    "text, fragments",
+    [
+        ("arm: {model: kuka}", ["arm.model", "one of", "kuka"]),
+        ("camera: {fx: fast}", ["camera.fx", "expected a number", "fast"]),
+        ("camera: {position: [1, 2]}", ["camera.position", "3 numbers"]),
+        ("workspace: {bins: [{inner_size: [0.3, x, 0.1]}]}", ["workspace.bins[0].inner_size[1]", "number"]),
+        ("objects: {cout: 3}", ["objects.cout", "unknown", "count"]),
+        ("objects: {set: marbles}", ["objects.set", "toy_blocks"]),
+        ("plant: {time_step: 0.5}", ["plant.time_step"]),
+        ("end_effector: {stroke: -1}", ["end_effector.stroke", "positive"]),
+        ("arm: [ur5e]", ["arm", "mapping"]),
+        ("camera: {depth_range: [2.0, 1.0]}", ["camera.depth_range", "near < far"]),
+    ],
+)
+def test_malformed_scenarios_name_file_field_and_expectation(text, fragments):
+    with pytest.raises(ScenarioError) as info:
+        parse_scenario(text, source="bad.yaml")
+    message = str(info.value)
+    assert "bad.yaml" in message
+    for fragment in fragments:
+        assert fragment in message
+
+
+def test_bad_yaml_syntax_and_missing_file(tmp_path):
+    path = tmp_path / "broken.yaml"
+    path.write_text("arm: {model: ur5e\n")
+    with pytest.raises(ScenarioError, match="broken.yaml.*not valid YAML"):
+        load_scenario(path)
+    with pytest.raises(ScenarioError, match="not found"):
+        load_scenario(tmp_path / "missing.yaml")
+    with pytest.raises(ScenarioError, match="presets"):
+        load_scenario("no_such_preset")

@@ -1,0 +1,139 @@
+"""System-level tests of the station: real Diagrams, real physics, real VTK rendering."""
+
+import os
+
+os.environ.setdefault("DRAKE_ALLOW_NETWORK", "none")
+
+import numpy as np
+import pytest
+from pydrake.math import RigidTransform
+
+from drake_manip.scenario import load_scenario
+from drake_manip.station import build_station
+
+PRESETS = ("grasping_cell", "rl_cell", "suction_cell", "baxter_bench")
+CUBE = 0.05
+
+
+def _one_cube(preset: str):
+    scenario = load_scenario(preset)
+    scenario.objects.set, scenario.objects.count, scenario.objects.drop_box = "cubes", 1, False
+    return scenario
+
+
+def _cube_site(station) -> np.ndarray:
+    """A spot in the middle of the workspace (the source bin for the suction cell) on its floor."""
+    ws = station.scenario.workspace
+    xy = (np.array(ws.bounds_min) + np.array(ws.bounds_max)) / 2
+    z = ws.table_height
+    for b in station.bins.values():
+        if np.all(np.abs(xy - b.center_xy) < np.array(b.inner_size[:2]) / 2):
+            z += b.wall
+    return np.array([*xy, z])
+
+
+def _put_cube(station, context, p_floor) -> None:
+    plant_context = station.plant.GetMyMutableContextFromRoot(context)
+    station.plant.SetFreeBodyPose(plant_context, station.object_body(0),
+                                  RigidTransform(p_floor + [0, 0, CUBE / 2 + 1e-4]))
+
+
+def _depth_on_plane(station, u: int, v: int, z_plane: float) -> float:
+    """Depth (camera z) of where pixel (u, v)'s ray meets the horizontal plane z = z_plane."""
+    info = station.camera_info
+    d_C = np.array([(u - info.center_x()) / info.focal_x(), (v - info.center_y()) / info.focal_y(), 1.0])
+    d_W = station.X_WC.rotation().matrix() @ d_C
+    return (z_plane - station.X_WC.translation()[2]) / d_W[2]
+
+
+@pytest.fixture(scope="module", params=PRESETS)
+def cube_station(request):
+    station = build_station(_one_cube(request.param))
+    simulator = station.create_simulator()
+    _put_cube(station, simulator.get_mutable_context(), _cube_site(station))
+    return station, simulator
+
+
+def test_one_second_of_simulation_is_stable(cube_station):
+    station, simulator = cube_station
+    simulator.AdvanceTo(simulator.get_context().get_time() + 1.0)
+    context = simulator.get_context()
+    x = station.diagram.GetOutputPort("plant_state").Eval(context)
+    assert np.all(np.isfinite(x))
+    for name, X_WO in station.diagram.GetOutputPort("object_poses").Eval(context).items():
+        assert X_WO.translation()[2] > station.scenario.workspace.table_height, name
+
+
+def test_depth_image_shows_the_cube_top_at_the_right_depth(cube_station):
+    station, simulator = cube_station
+    context = simulator.get_context()
+    p_WO = station.object_body(0).EvalPoseInWorld(
+        station.plant.GetMyContextFromRoot(context)).translation()
+    top = p_WO[2] + CUBE / 2
+    p_C = station.X_WC.inverse().multiply(np.array([p_WO[0], p_WO[1], top]))
+    info = station.camera_info
+    u = int(round(info.focal_x() * p_C[0] / p_C[2] + info.center_x()))
+    v = int(round(info.focal_y() * p_C[1] / p_C[2] + info.center_y()))
+    depth = station.diagram.GetOutputPort("depth_image").Eval(context).data[:, :, 0]
+    assert abs(depth[v, u] - _depth_on_plane(station, u, v, top)) < 0.002
+    label = station.diagram.GetOutputPort("label_image").Eval(context).data[:, :, 0]
+    assert label[v, u] == int(station.object_body(0).index())
+    color = station.diagram.GetOutputPort("color_image").Eval(context).data
+    assert color.shape == (info.height(), info.width(), 4)
+
+
+def test_arm_reaches_a_commanded_configuration(cube_station):
+    station, simulator = cube_station
+    context = simulator.get_mutable_context()
+    q_goal = station.initial_q() + 0.1
+    station.diagram.GetInputPort("arm_command").FixValue(
+        context, np.concatenate([q_goal, np.zeros_like(q_goal)]))
+    simulator.AdvanceTo(context.get_time() + 1.5)
+    n = len(q_goal)
+    q = station.diagram.GetOutputPort("arm_state").Eval(context)[:n]
+    np.testing.assert_allclose(q, q_goal, atol=2e-3)
+    station.set_default_commands(context)
+
+
+@pytest.mark.parametrize("preset", ["rl_cell", "grasping_cell"])
+def test_gripper_opens_and_closes_to_commanded_width(preset):
+    station = build_station(_one_cube(preset))
+    simulator = station.create_simulator()
+    context = simulator.get_mutable_context()
+    port = station.diagram.GetInputPort("end_effector_command")
+    stroke = station.scenario.end_effector.stroke
+    for width in (0.03, stroke * 0.8, 0.0, stroke):
+        port.FixValue(context, [width])
+        simulator.AdvanceTo(context.get_time() + 0.5)
+        measured = station.diagram.GetOutputPort("end_effector_state").Eval(context)[0]
+        assert measured == pytest.approx(width, abs=1e-3)
+
+
+def test_suction_cup_lifts_a_cube_and_drops_it_when_released():
+    station = build_station(_one_cube("suction_cell"))
+    simulator = station.create_simulator()
+    context = simulator.get_mutable_context()
+    plant, plant_context = station.plant, station.plant.GetMyMutableContextFromRoot(context)
+    X_WT = station.tool_frame.CalcPoseInWorld(plant_context)
+    # The cube's top face 2 mm under the cup tip, resting on a support far below would fall, so
+    # hold it there: put it on the cup's line and let the seal grab it on the first update.
+    _put_cube(station, context, X_WT.translation() - [0, 0, CUBE + 0.002 + 1e-4])
+    command = station.diagram.GetInputPort("end_effector_command")
+    command.FixValue(context, [1.0])
+    simulator.AdvanceTo(context.get_time() + 0.02)
+    state = station.diagram.GetOutputPort("end_effector_state").Eval(context)
+    assert state[0] == 1.0 and state[1] == int(station.object_body(0).index())
+    q_up = station.initial_q().copy()
+    q_up[1] -= 0.15  # shoulder lift: raises the tool
+    station.diagram.GetInputPort("arm_command").FixValue(context, np.concatenate([q_up, 0 * q_up]))
+    simulator.AdvanceTo(context.get_time() + 1.5)
+    z_held = station.object_body(0).EvalPoseInWorld(plant_context).translation()[2]
+    z_tip = station.tool_frame.CalcPoseInWorld(plant_context).translation()[2]
+    assert z_tip > X_WT.translation()[2] + 0.05, "the arm should have raised the cup"
+    assert z_held == pytest.approx(z_tip - CUBE / 2 - 0.002, abs=0.01)
+    command.FixValue(context, [0.0])
+    simulator.AdvanceTo(context.get_time() + 1.0)
+    state = station.diagram.GetOutputPort("end_effector_state").Eval(context)
+    z_dropped = station.object_body(0).EvalPoseInWorld(plant_context).translation()[2]
+    assert state[0] == 0.0
+    assert z_dropped < z_held - 0.05
