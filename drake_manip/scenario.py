@@ -4,9 +4,9 @@ A scenario names everything the station builder needs: arm, end effector, camera
 (table, bins, basket), objects, and plant/simulator settings. Presets live in
 `drake_manip/scenarios/*.yaml`; `load_scenario` checks a file field by field first so that a
 malformed file fails with an error naming the file, the field and what was expected.
+(No `from __future__ import annotations` here: yaml_load_typed reads the real field types.)
 """
 
-from __future__ import annotations
 
 import dataclasses as dc
 import math
@@ -144,7 +144,7 @@ def preset_names() -> list[str]:
     return sorted(p.stem for p in PRESETS_DIR.glob("*.yaml"))
 
 
-def load_scenario(path_or_preset: str | Path) -> Scenario:
+def load_scenario(path_or_preset: "str | Path") -> "Scenario":
     """Load a scenario from a YAML file, or a preset by name (see `preset_names()`)."""
     path = Path(path_or_preset)
     if not path.suffix and not path.exists():

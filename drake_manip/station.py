@@ -73,16 +73,21 @@ class Station:
         return simulator
 
     def set_default_commands(self, context) -> None:
-        """Fix the command inputs to hold the start configuration with the gripper open / suction off."""
+        """Put the arm at its start configuration and fix the command inputs to hold it there
+        with the gripper open / suction off (with a planner: an idle request)."""
         q0 = self.initial_q()
         plant_context = self.plant.GetMyMutableContextFromRoot(context)
         for name, q in zip(self.arm.joint_names, q0):
             self.plant.GetJointByName(name, self.arm.model_instance).set_angle(plant_context, q)
-        self.diagram.GetInputPort("arm_command").FixValue(
-            context, np.concatenate([q0, np.zeros_like(q0)]))
         ee = self.scenario.end_effector
-        self.diagram.GetInputPort("end_effector_command").FixValue(
-            context, [ee.stroke if ee.type == "parallel_gripper" else 0.0])
+        if self.diagram.HasInputPort("primitive_request"):
+            from drake_manip.planning import PrimitiveRequest
+
+            self.diagram.GetInputPort("primitive_request").FixValue(context, PrimitiveRequest("home"))
+        else:
+            self.diagram.GetInputPort("arm_command").FixValue(
+                context, np.concatenate([q0, np.zeros_like(q0)]))
+            self.diagram.GetInputPort("end_effector_command").FixValue(context, [_open_command(self.scenario)])
         if ee.type == "parallel_gripper":
             for joint in ("left_finger_joint", "right_finger_joint"):
                 self.plant.GetJointByName(joint, self.end_effector).set_translation(
@@ -90,8 +95,7 @@ class Station:
 
     def initial_q(self) -> np.ndarray:
         """The arm's start configuration: the scenario's `initial_q`, else the arm's home."""
-        q = self.scenario.arm.initial_q
-        return np.array(q, dtype=float) if q is not None else np.array(self.arm.home_q, dtype=float)
+        return _initial_q(self.scenario, self.arm)
 
     def object_body(self, i: int):
         """The free body of object i."""
@@ -110,10 +114,12 @@ class Station:
         poses = objects.sample_drop_poses(self.objects, lo, hi, z, rng)
         context = simulator.get_mutable_context()
         plant_context = self.plant.GetMyMutableContextFromRoot(context)
+        if self.drop_box is not None:
+            objects.hold_drop_box(self.plant, plant_context, self.drop_box)
         for spec, instance, X_WO in zip(self.objects, self.object_instances, poses):
             body = objects.object_body(self.plant, instance)
             self.plant.SetFreeBodyPose(plant_context, body, X_WO)
-            self.plant.SetFreeBodySpatialVelocity(body, _zero_velocity(), plant_context)
+            self.plant.SetFreeBodySpatialVelocity(plant_context, body, _zero_velocity())
         settle_kwargs = dict(z_floor=z - 0.05)
         t = objects.settle(simulator, self.plant, self.object_instances, **settle_kwargs)
         if self.drop_box is not None:
@@ -224,8 +230,12 @@ def _arm_base_pose(scenario: Scenario) -> RigidTransform:
     return RigidTransform(rpy, p)
 
 
-def build_station(scenario: Scenario, *, meshcat=None) -> Station:
-    """Build the cell's Diagram; pass a Meshcat to watch it (never needed headless)."""
+def build_station(scenario: Scenario, *, with_planner: bool = False, meshcat=None) -> Station:
+    """Build the cell's Diagram; pass a Meshcat to watch it (never needed headless).
+
+    With `with_planner`, a PrimitivePlanner drives the arm and end effector, and the diagram
+    takes `primitive_request` instead of `arm_command` / `end_effector_command`.
+    """
     builder = DiagramBuilder()
     config = MultibodyPlantConfig(
         time_step=scenario.plant.time_step,
@@ -244,20 +254,24 @@ def build_station(scenario: Scenario, *, meshcat=None) -> Station:
     instances = objects.add_objects(plant, specs) if specs else []
     drop_box = None
     if cfg.drop_box and specs:
-        inner = drop_box_inner_size(scenario)
-        (drop_box,) = parser.AddModelsFromString(objects.drop_box_sdf(inner, 0.15), "sdf")
+        ws = scenario.workspace
+        center = (np.array(ws.bounds_min) + np.array(ws.bounds_max)) / 2
+        (drop_box,) = parser.AddModelsFromString(objects.drop_box_sdf(
+            drop_box_inner_size(scenario), 0.15, p_WB=[*center, ws.table_height]), "sdf")
     plant.Finalize()
-    if drop_box is not None:
-        lo, hi = np.array(scenario.workspace.bounds_min), np.array(scenario.workspace.bounds_max)
-        center = (lo + hi) / 2
-        objects.place_drop_box(plant, drop_box, [*center, scenario.workspace.table_height])
 
     arm_io = builder.AddNamedSystem("arm_interface", ArmInterface(plant, arm))
     builder.Connect(plant.get_state_output_port(arm.model_instance), arm_io.get_input_port(1))
     builder.Connect(arm_io.get_output_port(0), plant.get_desired_state_input_port(arm.model_instance))
-    builder.ExportInput(arm_io.get_input_port(0), "arm_command")
     builder.ExportOutput(arm_io.get_output_port(1), "arm_state")
-    _connect_end_effector(builder, plant, scene_graph, scenario, ee_instance, tool_frame, instances)
+    ee_command, ee_state = _connect_end_effector(builder, plant, scene_graph, scenario, ee_instance,
+                                                 tool_frame, instances)
+    builder.ExportOutput(ee_state, "end_effector_state")
+    if with_planner:
+        _connect_planner(builder, scenario, arm, arm_io, ee_command, ee_state)
+    else:
+        builder.ExportInput(arm_io.get_input_port(0), "arm_command")
+        builder.ExportInput(ee_command, "end_effector_command")
 
     info = camera_info(scenario)
     X_WC = look_at(scenario.camera.position, scenario.camera.target, scenario.camera.up)
@@ -288,9 +302,7 @@ def _connect_end_effector(builder, plant, scene_graph, scenario, ee_instance, to
         gripper = builder.AddNamedSystem("gripper", ParallelGripperController(ee.stroke))
         builder.Connect(plant.get_state_output_port(ee_instance), gripper.get_input_port(1))
         builder.Connect(gripper.get_output_port(0), plant.get_desired_state_input_port(ee_instance))
-        builder.ExportInput(gripper.get_input_port(0), "end_effector_command")
-        builder.ExportOutput(gripper.get_output_port(1), "end_effector_state")
-        return
+        return gripper.get_input_port(0), gripper.get_output_port(1)
     targets = []
     for instance in instances:
         body = objects.object_body(plant, instance)
@@ -306,8 +318,32 @@ def _connect_end_effector(builder, plant, scene_graph, scenario, ee_instance, to
                     suction.GetInputPort("body_spatial_velocities"))
     builder.Connect(scene_graph.get_query_output_port(), suction.GetInputPort("query_object"))
     builder.Connect(suction.GetOutputPort("spatial_forces"), plant.get_applied_spatial_force_input_port())
-    builder.ExportInput(suction.GetInputPort("suction_command"), "end_effector_command")
-    builder.ExportOutput(suction.GetOutputPort("suction_state"), "end_effector_state")
+    return suction.GetInputPort("suction_command"), suction.GetOutputPort("suction_state")
+
+
+def _initial_q(scenario: Scenario, arm: ArmModel) -> np.ndarray:
+    q = scenario.arm.initial_q
+    return np.array(q if q is not None else arm.home_q, dtype=float)
+
+
+def _open_command(scenario: Scenario) -> float:
+    ee = scenario.end_effector
+    return ee.stroke if ee.type == "parallel_gripper" else 0.0
+
+
+def _connect_planner(builder, scenario, arm, arm_io, ee_command, ee_state) -> None:
+    from drake_manip.planning import MotionPlanner
+    from drake_manip.systems.planner import PrimitivePlanner
+
+    planner = builder.AddNamedSystem("planner", PrimitivePlanner(
+        MotionPlanner(scenario), _initial_q(scenario, arm), _open_command(scenario)))
+    builder.Connect(planner.GetOutputPort("arm_command"), arm_io.get_input_port(0))
+    builder.Connect(planner.GetOutputPort("end_effector_command"), ee_command)
+    builder.Connect(arm_io.GetOutputPort("arm_state"), planner.GetInputPort("arm_state"))
+    builder.Connect(ee_state, planner.GetInputPort("end_effector_state"))
+    builder.ExportInput(planner.GetInputPort("primitive_request"), "primitive_request")
+    builder.ExportOutput(planner.GetOutputPort("busy"), "primitive_busy")
+    builder.ExportOutput(planner.GetOutputPort("primitive_result"), "primitive_result")
 
 
 def _add_camera(builder, scene_graph, scenario: Scenario, info: CameraInfo, X_WC: RigidTransform):

@@ -1,0 +1,292 @@
+"""Motion planning for the push / pick / place primitives: IK keyframes and timed joint paths.
+
+A `MotionPlanner` owns a plant of the cell without its loose objects (fixtures, arm, end
+effector), solves Drake `InverseKinematics` for top-down tool poses with yaw θ, and turns
+keyframes into smooth joint trajectories within the arm's velocity limits. Straight-line
+Cartesian segments (approach, push, retreat) are IK chains at short spacing, each seeded by the
+previous solution. Primitive geometry follows REFERENCE §6 (push 10 cm along θ; pick 3 cm below).
+"""
+
+from __future__ import annotations
+
+import dataclasses as dc
+import time
+
+import numpy as np
+from pydrake.math import RigidTransform, RollPitchYaw, RotationMatrix
+from pydrake.multibody.inverse_kinematics import InverseKinematics
+from pydrake.multibody.parsing import Parser
+from pydrake.multibody.plant import MultibodyPlant
+from pydrake.solvers import Solve
+from pydrake.trajectories import PiecewisePolynomial
+
+from drake_manip import assets
+from drake_manip.scenario import Scenario
+
+PRIMITIVES = ("push", "pick", "place", "home")
+PUSH_LENGTH = 0.10
+PICK_DEPTH = 0.03
+PRE_HEIGHT = 0.15
+LINE_STEP = 0.025
+TABLE_CLEARANCE = 0.005
+FINGERTIP_BELOW_TCP = 0.01
+CARTESIAN_SPEED = 0.25
+SPEED_FRACTION = 0.6
+
+
+class PlanningError(RuntimeError):
+    """A primitive that cannot be planned: unreachable pose, out of bounds or bad request."""
+
+
+@dc.dataclass(frozen=True)
+class PrimitiveRequest:
+    """One primitive: type, a world point (x, y, surface z there) and the tool yaw θ (rad).
+
+    For a gripper θ is the direction the fingers open along (pick, place) or the push direction.
+    `id` tells the planner system a new request from a repeated one.
+    """
+
+    primitive: str
+    p_W: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    theta: float = 0.0
+    id: int = 0
+
+
+@dc.dataclass
+class Phase:
+    """A timed joint path with the end-effector command held during it.
+
+    `until` names a condition that ends it early ("sealed": the suction cup sealed); `then`
+    builds the following phase from the joint configuration where this one stopped.
+    """
+
+    trajectory: PiecewisePolynomial
+    ee_command: float | None  # None: keep the previous command
+    name: str
+    until: str | None = None
+    then: object | None = None
+
+
+@dc.dataclass
+class Plan:
+    """The phases of one primitive plus what planning cost."""
+
+    request: PrimitiveRequest
+    phases: list[Phase]
+    ik_solves: int
+    ik_time: float
+
+
+def R_WT_top_down(theta: float) -> RotationMatrix:
+    """Tool pointing down (z_T = -z_W) with its finger axis y_T along (cos θ, sin θ, 0)."""
+    return RotationMatrix(RollPitchYaw(0, 0, theta + np.pi / 2)).multiply(
+        RotationMatrix.MakeXRotation(np.pi))
+
+
+def build_arm_plant(scenario: Scenario):
+    """A plant of the fixtures, arm and end effector only (no loose objects), for planning."""
+    from drake_manip.station import _add_end_effector, _add_fixtures, _arm_base_pose
+    from drake_manip.robots import add_arm
+
+    plant = MultibodyPlant(0.0)
+    parser = Parser(plant)
+    parser.package_map().AddPackageXml(str(assets.PACKAGE_XML))
+    _add_fixtures(plant, parser, scenario)
+    arm = add_arm(plant, scenario.arm.model, _arm_base_pose(scenario), side=scenario.arm.side)
+    ee_instance, tool_frame = _add_end_effector(plant, parser, scenario, arm)
+    plant.Finalize()
+    return plant, arm, ee_instance, tool_frame
+
+
+class MotionPlanner:
+    """Plans primitives for one scenario's arm; reused across requests (IK plant built once)."""
+
+    def __init__(self, scenario: Scenario):
+        self.scenario = scenario
+        self.plant, self.arm, _, self.tool_frame = build_arm_plant(scenario)
+        self._context = self.plant.CreateDefaultContext()
+        self._joints = [self.plant.GetJointByName(n, self.arm.model_instance) for n in self.arm.joint_names]
+        self._q_index = np.array([j.position_start() for j in self._joints])
+        self._q_fixed = self.plant.GetPositions(self._context).copy()
+        for name, q in self.arm.hold_positions.items():
+            joint = self.plant.GetJointByName(name, self.arm.model_instance)
+            self._q_fixed[joint.position_start()] = q
+        ee = scenario.end_effector
+        self._open = ee.stroke if ee.type == "parallel_gripper" else 0.0
+        self._suction = ee.type == "suction"
+        self._z_table = scenario.workspace.table_height
+        self._vmax = np.asarray(self.arm.velocity_limits) * SPEED_FRACTION
+        self.ik_solves = 0
+        self.ik_time = 0.0
+
+    # ---- kinematics -------------------------------------------------------------------------
+    def _full_q(self, q_arm: np.ndarray) -> np.ndarray:
+        q = self._q_fixed.copy()
+        q[self._q_index] = q_arm
+        return q
+
+    def tool_pose(self, q_arm: np.ndarray) -> RigidTransform:
+        """X_WT of the tool frame at arm configuration q."""
+        self.plant.SetPositions(self._context, self._full_q(q_arm))
+        return self.tool_frame.CalcPoseInWorld(self._context)
+
+    def solve_pose(self, p_WT, theta: float, q_seed: np.ndarray, *, symmetric: bool = True):
+        """Arm q putting the tool at p_WT pointing down with yaw θ (or θ + π when symmetric),
+        nearest the seed; None when IK finds no solution."""
+        best = None
+        yaws = (theta, theta + np.pi) if symmetric else (theta,)
+        for yaw in yaws:
+            q = self._ik(np.asarray(p_WT, dtype=float), R_WT_top_down(yaw), q_seed)
+            if q is not None and (best is None or np.linalg.norm(q - q_seed) < np.linalg.norm(best - q_seed)):
+                best = q
+        return best
+
+    def _ik(self, p_WT, R_WT, q_seed):
+        t0 = time.perf_counter()
+        ik = InverseKinematics(self.plant, with_joint_limits=True)
+        q = ik.q()
+        prog = ik.prog()
+        W = self.plant.world_frame()
+        ik.AddPositionConstraint(self.tool_frame, np.zeros(3), W, p_WT - 5e-4, p_WT + 5e-4)
+        ik.AddOrientationConstraint(W, R_WT, self.tool_frame, RotationMatrix(), np.deg2rad(0.5))
+        fixed = np.setdiff1d(np.arange(self.plant.num_positions()), self._q_index)
+        if len(fixed):
+            prog.AddBoundingBoxConstraint(self._q_fixed[fixed], self._q_fixed[fixed], q[fixed])
+        seed = self._full_q(q_seed)
+        prog.AddQuadraticErrorCost(np.eye(len(self._q_index)), q_seed, q[self._q_index])
+        prog.SetInitialGuess(q, seed)
+        result = Solve(prog)
+        self.ik_solves += 1
+        self.ik_time += time.perf_counter() - t0
+        if not result.is_success():
+            return None
+        return result.GetSolution(q)[self._q_index]
+
+    def line(self, q_start: np.ndarray, p_from, p_to, theta: float) -> list[np.ndarray] | None:
+        """IK chain along the straight segment p_from → p_to (tool yaw fixed to the start's)."""
+        p_from, p_to = np.asarray(p_from, float), np.asarray(p_to, float)
+        yaw = _yaw_of(self.tool_pose(q_start))
+        n = max(1, int(np.ceil(np.linalg.norm(p_to - p_from) / LINE_STEP)))
+        qs, q = [q_start], q_start
+        for s in np.linspace(0, 1, n + 1)[1:]:
+            q = self.solve_pose(p_from + s * (p_to - p_from), yaw, q, symmetric=False)
+            if q is None or np.max(np.abs(q - qs[-1])) > 0.5:
+                return None
+            qs.append(q)
+        return qs
+
+    # ---- timing -----------------------------------------------------------------------------
+    def joint_move(self, q_from: np.ndarray, q_to: np.ndarray) -> PiecewisePolynomial:
+        """A rest-to-rest cubic in joint space whose peak speed (1.5× mean) is within limits."""
+        duration = max(0.3, 1.5 * float(np.max(np.abs(q_to - q_from) / self._vmax)))
+        return _rest_to_rest([0.0, duration], [q_from, q_to])
+
+    def cartesian_path(self, qs: list[np.ndarray], length: float) -> PiecewisePolynomial:
+        """Timed path through an IK chain at about CARTESIAN_SPEED along the line."""
+        duration = max(0.3, length / CARTESIAN_SPEED,
+                       1.5 * float(np.max(np.abs(qs[-1] - qs[0]) / self._vmax)))
+        return _rest_to_rest(np.linspace(0.0, duration, len(qs)), qs)
+
+    @staticmethod
+    def hold(q: np.ndarray, duration: float) -> PiecewisePolynomial:
+        """Stand still at q for `duration` seconds (gripper closing, settling)."""
+        return PiecewisePolynomial.ZeroOrderHold([0.0, duration], np.column_stack([q, q]))
+
+    # ---- primitives -------------------------------------------------------------------------
+    def plan(self, request: PrimitiveRequest, q_now: np.ndarray) -> Plan:
+        """The phases of `request` from configuration q_now; PlanningError when infeasible."""
+        if request.primitive not in PRIMITIVES:
+            raise PlanningError(f"unknown primitive {request.primitive!r}; expected one of {PRIMITIVES}")
+        p = np.asarray(request.p_W, dtype=float)
+        if p.shape != (3,) or not np.all(np.isfinite(p)) or not np.isfinite(request.theta):
+            raise PlanningError(f"request position/yaw must be finite, got {request.p_W}, {request.theta}")
+        solves0, time0 = self.ik_solves, self.ik_time
+        builder = getattr(self, f"_plan_{request.primitive}")
+        phases = builder(p, float(request.theta), np.asarray(q_now, dtype=float))
+        return Plan(request, phases, self.ik_solves - solves0, self.ik_time - time0)
+
+    def _reach(self, p_WT, theta, q_seed, what: str, symmetric: bool = True) -> np.ndarray:
+        q = self.solve_pose(p_WT, theta, q_seed, symmetric=symmetric)
+        if q is None:
+            raise PlanningError(f"{what}: no IK solution for the tool at {np.round(p_WT, 3).tolist()}"
+                                f" with yaw {np.degrees(theta):.0f} deg")
+        return q
+
+    def _chain(self, q_start, p_from, p_to, what: str):
+        qs = self.line(q_start, p_from, p_to, 0.0)
+        if qs is None:
+            raise PlanningError(f"{what}: the straight line {np.round(p_from, 3).tolist()} → "
+                                f"{np.round(p_to, 3).tolist()} is not reachable")
+        return qs, self.cartesian_path(qs, float(np.linalg.norm(np.subtract(p_to, p_from))))
+
+    def _tcp_z(self, fingertip_z: float) -> float:
+        return max(fingertip_z, self._z_table + TABLE_CLEARANCE) + FINGERTIP_BELOW_TCP
+
+    def _plan_home(self, p, theta, q_now):
+        return [Phase(self.joint_move(q_now, np.asarray(self.arm.home_q, float)), None, "home")]
+
+    def _plan_push(self, p, theta, q_now):
+        direction = np.array([np.cos(theta), np.sin(theta), 0.0])
+        start = np.array([p[0], p[1], self._tcp_z(p[2] + 0.01)])
+        end = start + PUSH_LENGTH * direction
+        above = start + [0, 0, PRE_HEIGHT]
+        # Fingers across the push direction so the closed fingers sweep a wide front.
+        q_above = self._reach(above, theta + np.pi / 2, q_now, "push pre-pose")
+        qs_down, down = self._chain(q_above, above, start, "push approach")
+        qs_push, push = self._chain(qs_down[-1], start, end, "push stroke")
+        qs_up, up = self._chain(qs_push[-1], end, end + [0, 0, PRE_HEIGHT], "push retreat")
+        ee = 0.0  # gripper closed / suction off
+        return [Phase(self.joint_move(q_now, q_above), ee, "move above"), Phase(down, ee, "approach"),
+                Phase(push, ee, "push"), Phase(up, ee, "retreat")]
+
+    def _plan_pick(self, p, theta, q_now):
+        if self._suction:
+            return self._plan_suction_pick(p, theta, q_now)
+        target = np.array([p[0], p[1], self._tcp_z(p[2] - PICK_DEPTH)])
+        above = target + [0, 0, PRE_HEIGHT]
+        q_above = self._reach(above, theta, q_now, "pick pre-pose")
+        qs_down, down = self._chain(q_above, above, target, "pick approach")
+        qs_up, up = self._chain(qs_down[-1], target, above, "pick lift")
+        return [Phase(self.joint_move(q_now, q_above), self._open, "move above"),
+                Phase(down, self._open, "approach"),
+                Phase(self.hold(qs_down[-1], 0.6), 0.0, "close"),
+                Phase(up, 0.0, "lift")]
+
+    def _plan_suction_pick(self, p, theta, q_now):
+        target = np.array([p[0], p[1], max(p[2] - 0.02, self._z_table + TABLE_CLEARANCE)])
+        above = np.array([p[0], p[1], p[2] + PRE_HEIGHT])
+        q_above = self._reach(above, theta, q_now, "suction pre-pose")
+        _, down = self._chain(q_above, above, target, "suction approach")
+
+        def lift_from(q_stop):
+            p_stop = self.tool_pose(q_stop).translation()
+            _, up = self._chain(q_stop, p_stop, p_stop + [0, 0, PRE_HEIGHT], "suction lift")
+            return Phase(up, 1.0, "lift")
+
+        return [Phase(self.joint_move(q_now, q_above), 0.0, "move above"),
+                Phase(down, 1.0, "descend until sealed", until="sealed", then=lift_from)]
+
+    def _plan_place(self, p, theta, q_now):
+        release = 0.0 if self._suction else self._open
+        hold = 1.0 if self._suction else 0.0
+        target = np.array([p[0], p[1], self._tcp_z(p[2] + 0.02)])
+        above = target + [0, 0, PRE_HEIGHT]
+        q_above = self._reach(above, theta, q_now, "place pre-pose")
+        qs_down, down = self._chain(q_above, above, target, "place approach")
+        _, up = self._chain(qs_down[-1], target, above, "place retreat")
+        return [Phase(self.joint_move(q_now, q_above), hold, "move above"),
+                Phase(down, hold, "descend"),
+                Phase(self.hold(qs_down[-1], 0.4), release, "release"),
+                Phase(up, release, "retreat")]
+
+
+def _yaw_of(X_WT: RigidTransform) -> float:
+    """The yaw θ of a top-down tool pose (inverse of R_WT_top_down)."""
+    y = X_WT.rotation().col(1)
+    return float(np.arctan2(y[1], y[0]))
+
+
+def _rest_to_rest(times, qs) -> PiecewisePolynomial:
+    Q = np.column_stack(qs)
+    zero = np.zeros(Q.shape[0])
+    return PiecewisePolynomial.CubicWithContinuousSecondDerivatives(np.asarray(times, float), Q, zero, zero)

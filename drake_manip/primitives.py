@@ -1,0 +1,56 @@
+"""Run one primitive on a station simulator and return how it ended: the one path scripts,
+environments and tests share."""
+
+from __future__ import annotations
+
+import dataclasses as dc
+import itertools
+import time
+
+import numpy as np
+
+from drake_manip.planning import PrimitiveRequest
+from drake_manip.systems.planner import PrimitiveResult
+
+_ids = itertools.count(1)
+CHECK_PERIOD = 0.05
+
+
+@dc.dataclass(frozen=True)
+class PrimitiveOutcome:
+    """The planner's result plus the wall time spent, split into planning and simulation."""
+
+    result: PrimitiveResult
+    wall_time: float
+    sim_wall_time: float
+
+
+def run_primitive(station, simulator, primitive: str, p_W=(0.0, 0.0, 0.0), theta: float = 0.0,
+                  *, timeout: float = 30.0) -> PrimitiveOutcome:
+    """Send one request to a station built `with_planner=True` and simulate until it ends.
+
+    `timeout` is in simulated seconds; a primitive still running then raises RuntimeError.
+    """
+    diagram = station.diagram
+    if not diagram.HasInputPort("primitive_request"):
+        raise ValueError("run_primitive needs a station built with build_station(..., with_planner=True)")
+    context = simulator.get_mutable_context()
+    request = PrimitiveRequest(primitive, tuple(float(v) for v in p_W), float(theta), next(_ids))
+    diagram.GetInputPort("primitive_request").FixValue(context, request)
+    result_port = diagram.GetOutputPort("primitive_result")
+    t_start, wall_start = context.get_time(), time.perf_counter()
+    while True:
+        simulator.AdvanceTo(context.get_time() + CHECK_PERIOD)
+        result = result_port.Eval(context)
+        if result.id == request.id and result.status != "running":
+            break
+        if context.get_time() - t_start > timeout:
+            raise RuntimeError(f"{primitive} still running after {timeout} s of simulated time")
+    wall = time.perf_counter() - wall_start
+    return PrimitiveOutcome(result, wall, wall - result.plan_wall_time)
+
+
+def tool_position(station, context) -> np.ndarray:
+    """p_WT: where the tool frame is now."""
+    plant_context = station.plant.GetMyContextFromRoot(context)
+    return station.tool_frame.CalcPoseInWorld(plant_context).translation()

@@ -1,0 +1,157 @@
+"""Primitive planner system: a push / pick / place request in, arm and end-effector commands out."""
+
+from __future__ import annotations
+
+import dataclasses as dc
+import time
+
+import numpy as np
+from pydrake.common.value import AbstractValue
+from pydrake.systems.framework import BasicVector, LeafSystem
+
+from drake_manip.planning import MotionPlanner, Phase, PlanningError, PrimitiveRequest
+
+UPDATE_PERIOD = 0.01
+GRASP_MIN_WIDTH = 0.004
+
+
+@dc.dataclass(frozen=True)
+class PrimitiveResult:
+    """How a primitive ended: "running", "done", "infeasible" (arm never moved) or "failed".
+
+    `grasped` is what a robot observes: the gripper stopped before fully closing, or the suction
+    cup sealed. `ik_solves`/`ik_time` and `plan_wall_time` say what planning cost.
+    """
+
+    id: int = 0
+    primitive: str = ""
+    status: str = "done"
+    message: str = ""
+    grasped: bool = False
+    gripper_width: float = 0.0
+    sim_start: float = 0.0
+    sim_end: float = 0.0
+    ik_solves: int = 0
+    ik_time: float = 0.0
+    plan_wall_time: float = 0.0
+
+
+@dc.dataclass(frozen=True)
+class _Execution:
+    """What the planner is doing: the phases left, when the current one started, the hold pose."""
+
+    result: PrimitiveResult
+    phases: tuple[Phase, ...] = ()
+    phase_start: float = 0.0
+    q_hold: np.ndarray | None = None
+    ee_command: float = 0.0
+
+
+class PrimitivePlanner(LeafSystem):
+    """Plans each new request (by `id`) from the measured arm state and plays its phases.
+
+    Inputs: `primitive_request` (PrimitiveRequest), `arm_state` ([q; v]), `end_effector_state`.
+    Outputs: `arm_command` ([q_d; v_d]), `end_effector_command`, `busy`, `primitive_result`.
+    An infeasible request leaves the arm holding where it is; the next request works as usual.
+    """
+
+    def __init__(self, planner: MotionPlanner, q_initial: np.ndarray, ee_initial: float):
+        super().__init__()
+        self._planner = planner
+        self._suction = planner.scenario.end_effector.type == "suction"
+        n = len(q_initial)
+        self._n = n
+        self.DeclareAbstractInputPort("primitive_request", AbstractValue.Make(PrimitiveRequest("home")))
+        self.DeclareVectorInputPort("arm_state", 2 * n)
+        self.DeclareVectorInputPort("end_effector_state", 3 if self._suction else 2)
+        initial = _Execution(PrimitiveResult(), q_hold=np.array(q_initial, float), ee_command=ee_initial)
+        self._exec = self.DeclareAbstractState(AbstractValue.Make(initial))
+        self.DeclarePeriodicUnrestrictedUpdateEvent(UPDATE_PERIOD, 0.0, self._update)
+        self.DeclareVectorOutputPort("arm_command", 2 * n, self._calc_arm, {self.abstract_state_ticket(self._exec)})
+        self.DeclareVectorOutputPort("end_effector_command", 1, self._calc_ee,
+                                     {self.abstract_state_ticket(self._exec)})
+        self.DeclareVectorOutputPort("busy", 1, self._calc_busy, {self.abstract_state_ticket(self._exec)})
+        self.DeclareAbstractOutputPort("primitive_result", lambda: AbstractValue.Make(PrimitiveResult()),
+                                       self._calc_result, {self.abstract_state_ticket(self._exec)})
+
+    def _state(self, context) -> _Execution:
+        return context.get_abstract_state(self._exec).get_value()
+
+    def _update(self, context, state) -> None:
+        ex = self._state(context)
+        t = context.get_time()
+        request = self.get_input_port(0).Eval(context)
+        if request.id > 0 and request.id != ex.result.id:
+            ex = self._start(request, t, self.get_input_port(1).Eval(context)[: self._n], ex)
+        elif ex.phases:
+            ex = self._advance(context, ex, t)
+        state.get_mutable_abstract_state(self._exec).set_value(ex)
+
+    def _start(self, request: PrimitiveRequest, t: float, q_now: np.ndarray, ex: _Execution) -> _Execution:
+        t0 = time.perf_counter()
+        base = PrimitiveResult(id=request.id, primitive=request.primitive, status="running", sim_start=t)
+        try:
+            plan = self._planner.plan(request, q_now)
+        except PlanningError as e:
+            result = dc.replace(base, status="infeasible", message=str(e), sim_end=t,
+                                plan_wall_time=time.perf_counter() - t0)
+            return _Execution(result, q_hold=q_now.copy(), ee_command=ex.ee_command)
+        result = dc.replace(base, ik_solves=plan.ik_solves, ik_time=plan.ik_time,
+                            plan_wall_time=time.perf_counter() - t0)
+        return self._enter(_Execution(result, tuple(plan.phases), t, q_now.copy(), ex.ee_command), t)
+
+    def _enter(self, ex: _Execution, t: float) -> _Execution:
+        """Start the first remaining phase at time t."""
+        phase = ex.phases[0]
+        ee = ex.ee_command if phase.ee_command is None else phase.ee_command
+        return dc.replace(ex, phase_start=t, ee_command=ee)
+
+    def _advance(self, context, ex: _Execution, t: float) -> _Execution:
+        phase = ex.phases[0]
+        tau = t - ex.phase_start
+        ee_state = self.get_input_port(2).Eval(context)
+        stopped_early = phase.until == "sealed" and ee_state[0] > 0.5
+        if tau < phase.trajectory.end_time() and not stopped_early:
+            return ex
+        q_end = phase.trajectory.value(min(tau, phase.trajectory.end_time())).ravel()
+        rest = ex.phases[1:]
+        if phase.then is not None:
+            if not stopped_early:
+                return self._finish(ex, t, q_end, ee_state, "failed", f"{phase.name}: condition never met")
+            try:
+                rest = (phase.then(q_end),) + rest
+            except PlanningError as e:
+                return self._finish(ex, t, q_end, ee_state, "failed", str(e))
+        if not rest:
+            return self._finish(ex, t, q_end, ee_state, "done", "")
+        return self._enter(dc.replace(ex, phases=rest, q_hold=q_end), t)
+
+    def _finish(self, ex, t, q_end, ee_state, status, message) -> _Execution:
+        if self._suction:
+            grasped, width = bool(ee_state[0] > 0.5), 0.0
+        else:
+            width = float(ee_state[0])
+            grasped = ex.ee_command < GRASP_MIN_WIDTH and width > GRASP_MIN_WIDTH
+        result = dc.replace(ex.result, status=status, message=message, sim_end=t, grasped=grasped,
+                            gripper_width=width)
+        return _Execution(result, (), t, q_end, ex.ee_command)
+
+    def _calc_arm(self, context, output: BasicVector) -> None:
+        ex = self._state(context)
+        if ex.phases:
+            traj = ex.phases[0].trajectory
+            tau = min(context.get_time() - ex.phase_start, traj.end_time())
+            q = traj.value(tau).ravel()
+            v = traj.EvalDerivative(tau, 1).ravel() if tau < traj.end_time() else np.zeros(self._n)
+        else:
+            q, v = ex.q_hold, np.zeros(self._n)
+        output.SetFromVector(np.concatenate([q, v]))
+
+    def _calc_ee(self, context, output: BasicVector) -> None:
+        output.SetFromVector([self._state(context).ee_command])
+
+    def _calc_busy(self, context, output: BasicVector) -> None:
+        output.SetFromVector([1.0 if self._state(context).phases else 0.0])
+
+    def _calc_result(self, context, output) -> None:
+        output.set_value(self._state(context).result)
