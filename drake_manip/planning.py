@@ -15,7 +15,6 @@ import time
 import numpy as np
 from pydrake.math import RigidTransform, RollPitchYaw, RotationMatrix
 from pydrake.multibody.inverse_kinematics import InverseKinematics
-from pydrake.multibody.parsing import Parser
 from pydrake.multibody.plant import MultibodyPlant
 from pydrake.solvers import Solve
 from pydrake.trajectories import PiecewisePolynomial
@@ -85,11 +84,11 @@ def R_WT_top_down(theta: float) -> RotationMatrix:
 
 def build_arm_plant(scenario: Scenario):
     """A plant of the fixtures, arm and end effector only (no loose objects), for planning."""
+    from drake_manip.robots import add_arm, offline_parser
     from drake_manip.station import _add_end_effector, _add_fixtures, _arm_base_pose
-    from drake_manip.robots import add_arm
 
     plant = MultibodyPlant(0.0)
-    parser = Parser(plant)
+    parser = offline_parser(plant)
     parser.package_map().AddPackageXml(str(assets.PACKAGE_XML))
     _add_fixtures(plant, parser, scenario)
     arm = add_arm(plant, scenario.arm.model, _arm_base_pose(scenario), side=scenario.arm.side)

@@ -24,7 +24,6 @@ from pydrake.geometry import (
     SceneGraph,
 )
 from pydrake.math import RigidTransform, RollPitchYaw, RotationMatrix
-from pydrake.multibody.parsing import Parser
 from pydrake.multibody.plant import AddMultibodyPlant, MultibodyPlant, MultibodyPlantConfig
 from pydrake.systems.analysis import Simulator
 from pydrake.systems.framework import Diagram, DiagramBuilder
@@ -32,7 +31,7 @@ from pydrake.systems.primitives import ConstantValueSource
 from pydrake.systems.sensors import CameraInfo, RgbdSensor
 
 from drake_manip import assets, objects
-from drake_manip.robots import DEFAULT_BASE_POSES, ArmModel, add_arm
+from drake_manip.robots import DEFAULT_BASE_POSES, ArmModel, add_arm, offline_parser
 from drake_manip.scenario import BinConfig, Scenario
 from drake_manip.systems.arm_interface import ArmInterface
 from drake_manip.systems.depth_noise import DepthNoise
@@ -243,7 +242,7 @@ def build_station(scenario: Scenario, *, with_planner: bool = False, meshcat=Non
         contact_model=scenario.plant.contact_model,
     )
     plant, scene_graph = AddMultibodyPlant(config, builder)
-    parser = Parser(plant)
+    parser = offline_parser(plant)
     parser.package_map().AddPackageXml(str(assets.PACKAGE_XML))
     bins = _add_fixtures(plant, parser, scenario)
     arm = add_arm(plant, scenario.arm.model, _arm_base_pose(scenario), side=scenario.arm.side)

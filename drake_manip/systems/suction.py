@@ -6,8 +6,9 @@ import dataclasses as dc
 
 import numpy as np
 from pydrake.common.value import AbstractValue
+from pydrake.geometry import QueryObject
 from pydrake.math import RigidTransform
-from pydrake.multibody.math import SpatialForce
+from pydrake.multibody.math import SpatialForce, SpatialVelocity
 from pydrake.multibody.plant import ExternallyAppliedSpatialForce
 from pydrake.multibody.tree import BodyIndex
 from pydrake.systems.framework import BasicVector, LeafSystem
@@ -62,8 +63,8 @@ class SuctionCup(LeafSystem):
         self._w = natural_frequency
         self.DeclareVectorInputPort("suction_command", 1)
         self.DeclareAbstractInputPort("body_poses", AbstractValue.Make([RigidTransform()]))
-        self.DeclareAbstractInputPort("body_spatial_velocities", AbstractValue.Make([None]))
-        self.DeclareAbstractInputPort("query_object", AbstractValue.Make(None))
+        self.DeclareAbstractInputPort("body_spatial_velocities", AbstractValue.Make([SpatialVelocity()]))
+        self.DeclareAbstractInputPort("query_object", AbstractValue.Make(QueryObject()))
         self._seal_state = self.DeclareAbstractState(AbstractValue.Make(Seal(-1, RigidTransform())))
         self.DeclarePeriodicUnrestrictedUpdateEvent(update_period, 0.0, self._update_seal)
         self.DeclareAbstractOutputPort(

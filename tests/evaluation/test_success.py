@@ -1,0 +1,52 @@
+"""Success detectors on hand-made poses and heightmaps."""
+
+import numpy as np
+import pytest
+
+from drake_manip.evaluation.success import (
+    heightmap_changed,
+    object_in_bin,
+    object_lifted,
+    stack_height,
+    stack_height_from_depth,
+)
+from drake_manip.scenario import BinConfig
+
+B = 0.05
+
+
+def test_lifted_and_in_bin():
+    assert object_lifted(0.025, 0.2) and not object_lifted(0.025, 0.05)
+    basket = BinConfig(center_xy=[0.0, -0.5], inner_size=[0.3, 0.3, 0.12], wall=0.01)
+    assert object_in_bin([0.1, -0.4, 0.05], basket, 0.0)
+    assert not object_in_bin([0.2, -0.4, 0.05], basket, 0.0)
+    assert not object_in_bin([0.1, -0.4, 0.5], basket, 0.0)
+
+
+def test_stack_height_counts_only_supported_columns():
+    column = [[0.5, 0.0, B / 2], [0.51, 0.0, 1.5 * B], [0.5, 0.01, 2.5 * B]]
+    floating = [[0.7, 0.0, 2.5 * B]]
+    assert stack_height(column + floating, B, 0.0) == 3
+    assert stack_height(column[:1] + floating, B, 0.0) == 1
+    assert stack_height([], B, 0.0) == 0
+
+
+def test_heightmap_change_threshold_is_300_cells_over_1cm():
+    before = np.zeros((224, 224), np.float32)
+    after = before.copy()
+    after.flat[:300] = 0.02
+    assert not heightmap_changed(before, after)
+    after.flat[:301] = 0.02
+    assert heightmap_changed(before, after)
+    after[:] = 0.009
+    assert not heightmap_changed(before, after)
+    with pytest.raises(ValueError, match="shape"):
+        heightmap_changed(before, after[:10])
+
+
+def test_stack_height_from_depth_ignores_a_few_noisy_cells():
+    hm = np.zeros((224, 224), np.float32)
+    hm[100:125, 100:125] = 2 * B
+    hm[0, :5] = 0.4
+    assert stack_height_from_depth(hm, B) == 2
+    assert stack_height_from_depth(np.zeros((224, 224)), B) == 0

@@ -1,0 +1,115 @@
+"""Primitives executed on real station diagrams: pick, push, place (stacking), suction, Baxter."""
+
+import os
+
+os.environ.setdefault("DRAKE_ALLOW_NETWORK", "none")
+
+import numpy as np
+import pytest
+from pydrake.math import RigidTransform, RotationMatrix
+
+from drake_manip.evaluation.success import object_lifted, stack_height
+from drake_manip.primitives import run_primitive, tool_position
+from drake_manip.scenario import load_scenario
+from drake_manip.station import build_station
+
+CUBE = 0.05
+
+
+def _station(preset: str, count: int, object_set: str = "cubes"):
+    scenario = load_scenario(preset)
+    scenario.objects.set, scenario.objects.count, scenario.objects.drop_box = object_set, count, False
+    station = build_station(scenario, with_planner=True)
+    return station, station.create_simulator()
+
+
+def _place(station, simulator, i, xy, yaw=0.0, z=None) -> None:
+    plant_context = station.plant.GetMyMutableContextFromRoot(simulator.get_mutable_context())
+    z = station.scenario.workspace.table_height + CUBE / 2 + 1e-4 if z is None else z
+    station.plant.SetFreeBodyPose(plant_context, station.object_body(i),
+                                  RigidTransform(RotationMatrix.MakeZRotation(yaw), [*xy, z]))
+
+
+def _p(station, simulator, i) -> np.ndarray:
+    plant_context = station.plant.GetMyContextFromRoot(simulator.get_context())
+    return station.object_body(i).EvalPoseInWorld(plant_context).translation()
+
+
+@pytest.fixture(scope="module")
+def rl_two_cubes():
+    return _station("rl_cell", 2)
+
+
+def test_pick_lifts_a_cube(rl_two_cubes):
+    station, simulator = rl_two_cubes
+    _place(station, simulator, 0, [0.5, 0.05], yaw=0.3)
+    _place(station, simulator, 1, [0.45, -0.12])
+    z0 = _p(station, simulator, 0)[2]
+    outcome = run_primitive(station, simulator, "pick", [0.5, 0.05, CUBE], 0.3)
+    assert outcome.result.status == "done", outcome.result.message
+    assert outcome.result.grasped
+    assert outcome.result.gripper_width == pytest.approx(CUBE, abs=0.005)
+    assert object_lifted(z0, _p(station, simulator, 0)[2])
+
+
+def test_place_on_another_cube_raises_the_stack_by_one(rl_two_cubes):
+    station, simulator = rl_two_cubes
+    table = station.scenario.workspace.table_height
+    before = stack_height([_p(station, simulator, i) for i in range(2)], CUBE, table)
+    outcome = run_primitive(station, simulator, "place", [0.45, -0.12, CUBE], 0.0)
+    assert outcome.result.status == "done", outcome.result.message
+    after = stack_height([_p(station, simulator, i) for i in range(2)], CUBE, table)
+    assert (before, after) == (1, 2)
+
+
+def test_push_moves_a_cube_about_ten_centimetres_along_theta():
+    station, simulator = _station("rl_cell", 1)
+    theta = np.deg2rad(90)
+    _place(station, simulator, 0, [0.5, -0.1])
+    p0 = _p(station, simulator, 0)
+    start = p0[:2] - (CUBE / 2 + 0.012) * np.array([np.cos(theta), np.sin(theta)])
+    outcome = run_primitive(station, simulator, "push", [*start, 0.0], theta)
+    assert outcome.result.status == "done", outcome.result.message
+    moved = _p(station, simulator, 0) - p0
+    along = moved[0] * np.cos(theta) + moved[1] * np.sin(theta)
+    assert 0.07 < along < 0.12
+    assert abs(moved[0] * np.sin(theta) - moved[1] * np.cos(theta)) < 0.03
+
+
+def test_out_of_reach_request_is_infeasible_and_the_arm_stays_still(rl_two_cubes):
+    station, simulator = rl_two_cubes
+    run_primitive(station, simulator, "home")
+    p_before = tool_position(station, simulator.get_context())
+    outcome = run_primitive(station, simulator, "pick", [2.5, 0.0, 0.05], 0.0)
+    assert outcome.result.status == "infeasible"
+    assert "no IK solution" in outcome.result.message
+    simulator.AdvanceTo(simulator.get_context().get_time() + 0.5)
+    np.testing.assert_allclose(tool_position(station, simulator.get_context()), p_before, atol=2e-3)
+    assert run_primitive(station, simulator, "home").result.status == "done"
+
+
+def test_bad_request_is_infeasible_not_a_crash(rl_two_cubes):
+    station, simulator = rl_two_cubes
+    assert run_primitive(station, simulator, "pick", [np.nan, 0.0, 0.0]).result.status == "infeasible"
+    assert run_primitive(station, simulator, "juggle", [0.5, 0.0, 0.0]).result.status == "infeasible"
+
+
+def test_suction_pick_lifts_a_box():
+    station, simulator = _station("suction_cell", 1)
+    floor = station.scenario.workspace.table_height + station.bins["source_bin"].wall
+    _place(station, simulator, 0, [0.7, 0.3], z=floor + CUBE / 2 + 1e-4)
+    z0 = _p(station, simulator, 0)[2]
+    outcome = run_primitive(station, simulator, "pick", [0.7, 0.3, floor + CUBE], 0.0)
+    assert outcome.result.status == "done", outcome.result.message
+    assert outcome.result.grasped
+    assert object_lifted(z0, _p(station, simulator, 0)[2])
+
+
+def test_baxter_picks_a_cube():
+    station, simulator = _station("baxter_bench", 1)
+    _place(station, simulator, 0, [0.65, -0.25])
+    z0 = _p(station, simulator, 0)[2]
+    outcome = run_primitive(station, simulator, "pick", [0.65, -0.25, CUBE], 0.0)
+    assert outcome.result.status == "done", outcome.result.message
+    assert outcome.result.grasped
+    assert object_lifted(z0, _p(station, simulator, 0)[2])
