@@ -115,7 +115,7 @@ class PlantSettings:
 
     time_step: float = 0.002
     contact_approximation: str = "lagged"
-    contact_model: str = "point"
+    contact_model: str = "hydroelastic_with_fallback"
 
 
 @dc.dataclass

@@ -38,7 +38,8 @@ def box_elements(name: str, size_xyz, center_xyz, rgba=(0.6, 0.6, 0.65, 1.0)) ->
         f'<collision name="{name}_collision"><pose>{pose}</pose>'
         f"<geometry><box><size>{size}</size></box></geometry>"
         "<drake:proximity_properties><drake:mu_dynamic>0.6</drake:mu_dynamic>"
-        "<drake:mu_static>0.6</drake:mu_static></drake:proximity_properties></collision>\n"
+        "<drake:mu_static>0.6</drake:mu_static><drake:rigid_hydroelastic/>"
+        "</drake:proximity_properties></collision>\n"
     )
 
 
