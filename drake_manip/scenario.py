@@ -113,7 +113,7 @@ class ObjectsConfig:
 class PlantSettings:
     """Discrete MultibodyPlant settings (DESIGN: SAP, 1-5 ms)."""
 
-    time_step: float = 0.002
+    time_step: float = 0.004
     contact_approximation: str = "lagged"
     contact_model: str = "hydroelastic_with_fallback"
 

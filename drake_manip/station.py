@@ -33,9 +33,9 @@ from pydrake.systems.sensors import CameraInfo, RgbdSensor
 from drake_manip import assets, objects
 from drake_manip.robots import DEFAULT_BASE_POSES, ArmModel, add_arm, offline_parser
 from drake_manip.scenario import BinConfig, Scenario
-from drake_manip.systems.arm_interface import ArmInterface
+from drake_manip.systems.arm_interface import arm_interface
 from drake_manip.systems.depth_noise import DepthNoise
-from drake_manip.systems.gripper import ParallelGripperController
+from drake_manip.systems.gripper import parallel_gripper_controller
 from drake_manip.systems.object_poses import ObjectPoses
 from drake_manip.systems.suction import SuctionCup, SuctionTarget
 
@@ -259,17 +259,17 @@ def build_station(scenario: Scenario, *, with_planner: bool = False, meshcat=Non
             drop_box_inner_size(scenario), 0.15, p_WB=[*center, ws.table_height]), "sdf")
     plant.Finalize()
 
-    arm_io = builder.AddNamedSystem("arm_interface", ArmInterface(plant, arm))
-    builder.Connect(plant.get_state_output_port(arm.model_instance), arm_io.get_input_port(1))
-    builder.Connect(arm_io.get_output_port(0), plant.get_desired_state_input_port(arm.model_instance))
-    builder.ExportOutput(arm_io.get_output_port(1), "arm_state")
+    arm_io = builder.AddSystem(arm_interface(plant, arm))
+    builder.Connect(plant.get_state_output_port(arm.model_instance), arm_io.GetInputPort("instance_state"))
+    builder.Connect(arm_io.GetOutputPort("desired_state"), plant.get_desired_state_input_port(arm.model_instance))
+    builder.ExportOutput(arm_io.GetOutputPort("arm_state"), "arm_state")
     ee_command, ee_state = _connect_end_effector(builder, plant, scene_graph, scenario, ee_instance,
                                                  tool_frame, instances)
     builder.ExportOutput(ee_state, "end_effector_state")
     if with_planner:
         _connect_planner(builder, scenario, arm, arm_io, ee_command, ee_state)
     else:
-        builder.ExportInput(arm_io.get_input_port(0), "arm_command")
+        builder.ExportInput(arm_io.GetInputPort("arm_command"), "arm_command")
         builder.ExportInput(ee_command, "end_effector_command")
 
     info = camera_info(scenario)
@@ -298,10 +298,11 @@ def build_station(scenario: Scenario, *, with_planner: bool = False, meshcat=Non
 def _connect_end_effector(builder, plant, scene_graph, scenario, ee_instance, tool_frame, instances):
     ee = scenario.end_effector
     if ee.type == "parallel_gripper":
-        gripper = builder.AddNamedSystem("gripper", ParallelGripperController(ee.stroke))
-        builder.Connect(plant.get_state_output_port(ee_instance), gripper.get_input_port(1))
-        builder.Connect(gripper.get_output_port(0), plant.get_desired_state_input_port(ee_instance))
-        return gripper.get_input_port(0), gripper.get_output_port(1)
+        gripper = builder.AddSystem(parallel_gripper_controller(ee.stroke))
+        builder.Connect(plant.get_state_output_port(ee_instance), gripper.GetInputPort("finger_state"))
+        builder.Connect(gripper.GetOutputPort("finger_desired_state"),
+                        plant.get_desired_state_input_port(ee_instance))
+        return gripper.GetInputPort("width_command"), gripper.GetOutputPort("gripper_state")
     targets = []
     for instance in instances:
         body = objects.object_body(plant, instance)
@@ -336,7 +337,7 @@ def _connect_planner(builder, scenario, arm, arm_io, ee_command, ee_state) -> No
 
     planner = builder.AddNamedSystem("planner", PrimitivePlanner(
         MotionPlanner(scenario), _initial_q(scenario, arm), _open_command(scenario)))
-    builder.Connect(planner.GetOutputPort("arm_command"), arm_io.get_input_port(0))
+    builder.Connect(planner.GetOutputPort("arm_command"), arm_io.GetInputPort("arm_command"))
     builder.Connect(planner.GetOutputPort("end_effector_command"), ee_command)
     builder.Connect(arm_io.GetOutputPort("arm_state"), planner.GetInputPort("arm_state"))
     builder.Connect(ee_state, planner.GetInputPort("end_effector_state"))

@@ -1,51 +1,51 @@
-"""The arm's command/state interface: controlled-joint [q; v] in and out, full plant vectors inside."""
+"""The arm's command/state interface: controlled-joint [q; v] in and out, full plant vectors inside.
+
+Built from Drake's C++ primitives (an AffineSystem and a MatrixGain) so that nothing runs in
+Python on each plant step.
+"""
 
 from __future__ import annotations
 
 import numpy as np
-from pydrake.systems.framework import BasicVector, LeafSystem
+from pydrake.systems.framework import Diagram, DiagramBuilder
+from pydrake.systems.primitives import AffineSystem, MatrixGain
 
 from drake_manip.robots import ArmModel, arm_desired_state
 
 
-class ArmInterface(LeafSystem):
-    """Maps `arm_command` = [q_d; v_d] of the controlled joints to the plant's desired state, and
-    the arm instance's plant state to `arm_state` = [q; v] of the controlled joints.
+def arm_interface(plant, arm: ArmModel) -> Diagram:
+    """A Diagram mapping `arm_command` = [q_d; v_d] of the controlled joints to the plant's
+    `desired_state`, and the arm instance's `instance_state` to `arm_state` = [q; v].
 
     Joints that are actuated but not controlled (Baxter's other arm and head) are held at their
-    hold positions, so users only ever see the joints they command.
+    hold positions, so users only ever see the joints they command. The maps are affine, so
+    they are read off `arm_desired_state` once at build time.
     """
-
-    def __init__(self, plant, arm: ArmModel):
-        super().__init__()
-        self._plant = plant
-        self._arm = arm
-        n = len(arm.joint_names)
-        instance_q = plant.num_positions(arm.model_instance)
-        joints = [plant.GetJointByName(name, arm.model_instance) for name in arm.joint_names]
-        self._q_index = _instance_indices(
-            [j.position_start() for j in joints], plant.num_positions(),
-            lambda a: plant.GetPositionsFromArray(arm.model_instance, a))
-        self._v_index = instance_q + _instance_indices(
-            [j.velocity_start() for j in joints], plant.num_velocities(),
-            lambda a: plant.GetVelocitiesFromArray(arm.model_instance, a))
-        instance_x = instance_q + plant.num_velocities(arm.model_instance)
-        desired_size = plant.get_desired_state_input_port(arm.model_instance).size()
-        self.DeclareVectorInputPort("arm_command", 2 * n)
-        self.DeclareVectorInputPort("instance_state", instance_x)
-        self.DeclareVectorOutputPort("desired_state", desired_size, self._calc_desired)
-        self.DeclareVectorOutputPort("arm_state", 2 * n, self._calc_state)
-
-    def _calc_desired(self, context, output: BasicVector) -> None:
-        command = self.get_input_port(0).Eval(context)
-        n = len(self._arm.joint_names)
-        if not np.all(np.isfinite(command)):
-            raise ValueError(f"arm_command must be finite, got {command}")
-        output.SetFromVector(arm_desired_state(self._arm, self._plant, command[:n], command[n:]))
-
-    def _calc_state(self, context, output: BasicVector) -> None:
-        x = self.get_input_port(1).Eval(context)
-        output.SetFromVector(np.concatenate([x[self._q_index], x[self._v_index]]))
+    n = len(arm.joint_names)
+    zero = np.zeros(n)
+    y0 = arm_desired_state(arm, plant, zero, zero)
+    basis = np.eye(2 * n)
+    D = np.column_stack([arm_desired_state(arm, plant, b[:n], b[n:]) - y0 for b in basis])
+    command = AffineSystem(np.zeros((0, 0)), np.zeros((0, 2 * n)), np.zeros(0),
+                           np.zeros((len(y0), 0)), D, y0)
+    joints = [plant.GetJointByName(name, arm.model_instance) for name in arm.joint_names]
+    q_index = _instance_indices([j.position_start() for j in joints], plant.num_positions(),
+                                lambda a: plant.GetPositionsFromArray(arm.model_instance, a))
+    nq = plant.num_positions(arm.model_instance)
+    v_index = nq + _instance_indices([j.velocity_start() for j in joints], plant.num_velocities(),
+                                     lambda a: plant.GetVelocitiesFromArray(arm.model_instance, a))
+    select = np.zeros((2 * n, nq + plant.num_velocities(arm.model_instance)))
+    select[np.arange(2 * n), np.concatenate([q_index, v_index])] = 1.0
+    builder = DiagramBuilder()
+    command_sys = builder.AddNamedSystem("command_to_desired_state", command)
+    state_sys = builder.AddNamedSystem("select_arm_state", MatrixGain(select))
+    builder.ExportInput(command_sys.get_input_port(), "arm_command")
+    builder.ExportInput(state_sys.get_input_port(), "instance_state")
+    builder.ExportOutput(command_sys.get_output_port(), "desired_state")
+    builder.ExportOutput(state_sys.get_output_port(), "arm_state")
+    diagram = builder.Build()
+    diagram.set_name("arm_interface")
+    return diagram
 
 
 def _instance_indices(global_indices, size, select) -> np.ndarray:

@@ -53,6 +53,8 @@ class PrimitivePlanner(LeafSystem):
     Inputs: `primitive_request` (PrimitiveRequest), `arm_state` ([q; v]), `end_effector_state`.
     Outputs: `arm_command` ([q_d; v_d]), `end_effector_command`, `busy`, `primitive_result`.
     An infeasible request leaves the arm holding where it is; the next request works as usual.
+    The outputs depend only on the execution state, so Drake caches them and the commands are
+    sampled at the 100 Hz update, like a real arm controller's command rate.
     """
 
     def __init__(self, planner: MotionPlanner, q_initial: np.ndarray, ee_initial: float):

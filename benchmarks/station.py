@@ -1,0 +1,91 @@
+"""Station benchmark: build time, simulation real-time factor with 10 and 30 settled objects,
+and RGB-D render time at 224x224 and 640x480, each as a ratio to a baseline measured in the
+same run (the empty cell for simulation, the 224x224 frame for rendering).
+
+    python benchmarks/station.py [--out benchmarks/results] [--sim-seconds 2]
+Targets on 2 cores: a settled 10-object scene at >= 5x real time; a 640x480 frame <= 40 ms.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+os.environ.setdefault("DRAKE_ALLOW_NETWORK", "none")
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+
+from _report import write_report  # noqa: E402
+
+from drake_manip.scenario import load_scenario  # noqa: E402
+from drake_manip.station import build_station  # noqa: E402
+
+
+def _scenario(count: int, object_set: str = "toy_blocks", size: tuple[int, int] = (640, 480)):
+    s = load_scenario("rl_cell")
+    s.objects.set, s.objects.count = object_set, count
+    scale = size[0] / s.camera.width
+    s.camera.width, s.camera.height = size
+    s.camera.fx *= scale
+    s.camera.fy *= scale
+    return s
+
+
+def measure_sim(count: int, object_set: str, sim_seconds: float) -> dict:
+    t0 = time.perf_counter()
+    station = build_station(_scenario(count, object_set))
+    simulator = station.create_simulator()
+    build = time.perf_counter() - t0
+    settle = station.spawn_objects(simulator) if count else 0.0
+    context = simulator.get_context()
+    t0 = time.perf_counter()
+    simulator.AdvanceTo(context.get_time() + sim_seconds)
+    wall = time.perf_counter() - t0
+    return {"case": f"simulate {count} {object_set}", "build_s": build, "settle_sim_s": settle,
+            "real_time_factor": sim_seconds / wall}
+
+
+def measure_render(size: tuple[int, int], frames: int) -> dict:
+    station = build_station(_scenario(0, size=size))
+    simulator = station.create_simulator()
+    context = simulator.get_mutable_context()
+    plant_context = station.plant.GetMyMutableContextFromRoot(context)
+    q = station.plant.GetPositions(plant_context)
+    color, depth = station.diagram.GetOutputPort("color_image"), station.diagram.GetOutputPort("depth_image")
+    times = []
+    for i in range(frames + 2):
+        station.plant.SetPositions(plant_context, q)  # invalidates the cached images
+        t0 = time.perf_counter()
+        color.Eval(context)
+        depth.Eval(context)
+        if i >= 2:  # the first frames warm up VTK
+            times.append(time.perf_counter() - t0)
+    return {"case": f"render RGB-D {size[0]}x{size[1]}", "median_ms": 1e3 * float(np.median(times)),
+            "p90_ms": 1e3 * float(np.percentile(times, 90))}
+
+
+def main(argv=None) -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--out", type=Path, default=Path("benchmarks/results"))
+    parser.add_argument("--sim-seconds", type=float, default=2.0)
+    parser.add_argument("--frames", type=int, default=20)
+    args = parser.parse_args(argv)
+    rows = [measure_sim(0, "toy_blocks", args.sim_seconds)]
+    for count in (10, 30):
+        rows.append(measure_sim(count, "toy_blocks", args.sim_seconds))
+    base_rtf = rows[0]["real_time_factor"]
+    for row in rows:
+        row["rtf_vs_empty"] = row["real_time_factor"] / base_rtf
+    renders = [measure_render((224, 224), args.frames), measure_render((640, 480), args.frames)]
+    for row in renders:
+        row["time_vs_224"] = row["median_ms"] / renders[0]["median_ms"]
+    write_report("station", rows + renders, args.out,
+                 {"targets": {"settled_10_objects_rtf": ">= 5", "render_640x480_ms": "<= 40"}})
+
+
+if __name__ == "__main__":
+    main()
