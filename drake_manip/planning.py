@@ -29,8 +29,8 @@ PRE_HEIGHT = 0.15
 LINE_STEP = 0.025
 TABLE_CLEARANCE = 0.005
 FINGERTIP_BELOW_TCP = 0.01
-CARTESIAN_SPEED = 0.25
-SPEED_FRACTION = 0.6
+CARTESIAN_SPEED = 0.4
+SPEED_FRACTION = 0.9
 
 
 class PlanningError(RuntimeError):
@@ -115,6 +115,8 @@ class MotionPlanner:
         self._suction = ee.type == "suction"
         self._z_table = scenario.workspace.table_height
         self._vmax = np.asarray(self.arm.velocity_limits) * SPEED_FRACTION
+        q0 = scenario.arm.initial_q
+        self.home_q = np.array(q0 if q0 is not None else self.arm.home_q, dtype=float)
         self.ik_solves = 0
         self.ik_time = 0.0
 
@@ -222,7 +224,7 @@ class MotionPlanner:
         return max(fingertip_z, self._z_table + TABLE_CLEARANCE) + FINGERTIP_BELOW_TCP
 
     def _plan_home(self, p, theta, q_now):
-        return [Phase(self.joint_move(q_now, np.asarray(self.arm.home_q, float)), None, "home")]
+        return [Phase(self.joint_move(q_now, self.home_q), None, "home")]
 
     def _plan_push(self, p, theta, q_now):
         direction = np.array([np.cos(theta), np.sin(theta), 0.0])
@@ -248,7 +250,7 @@ class MotionPlanner:
         qs_up, up = self._chain(qs_down[-1], target, above, "pick lift")
         return [Phase(self.joint_move(q_now, q_above), self._open, "move above"),
                 Phase(down, self._open, "approach"),
-                Phase(self.hold(qs_down[-1], 0.6), 0.0, "close"),
+                Phase(self.hold(qs_down[-1], 0.4), 0.0, "close"),
                 Phase(up, 0.0, "lift")]
 
     def _plan_suction_pick(self, p, theta, q_now):

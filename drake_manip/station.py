@@ -49,7 +49,7 @@ class Station:
     """The built cell: the Diagram plus the handles scripts need to drive and inspect it."""
 
     scenario: Scenario
-    diagram: Diagram
+    diagram: Diagram | None  # None only while build_station assembles it
     plant: MultibodyPlant
     scene_graph: SceneGraph
     arm: ArmModel
@@ -125,6 +125,38 @@ class Station:
             objects.remove_drop_box(self.plant, plant_context, self.drop_box)
             t += objects.settle(simulator, self.plant, self.object_instances, **settle_kwargs)
         return t
+
+    def intrinsics(self):
+        """The camera intrinsics as drake_manip.camera.Intrinsics (for the numpy image code)."""
+        from drake_manip.camera import Intrinsics
+
+        c = self.camera_info
+        return Intrinsics(c.width(), c.height(), c.focal_x(), c.focal_y(), c.center_x(), c.center_y())
+
+    def heightmap_workspace(self):
+        """The 0.448 m heightmap square (REFERENCE §6) centred on the scenario's workspace."""
+        from drake_manip.camera import Workspace
+
+        ws = self.scenario.workspace
+        center = (np.array(ws.bounds_min) + np.array(ws.bounds_max)) / 2
+        size = 0.448
+        return Workspace(float(center[0] - size / 2), float(center[1] - size / 2), size=size,
+                         z_table=ws.table_height)
+
+    def image_crop(self, margin: float = 0.02) -> tuple[int, int, int]:
+        """The square (top, left, size) of the camera image that covers the workspace bounds."""
+        ws = self.scenario.workspace
+        corners = [[x, y, ws.table_height] for x in (ws.bounds_min[0] - margin, ws.bounds_max[0] + margin)
+                   for y in (ws.bounds_min[1] - margin, ws.bounds_max[1] + margin)]
+        p_C = np.array([self.X_WC.inverse().multiply(np.array(c)) for c in corners])
+        c = self.camera_info
+        u = c.focal_x() * p_C[:, 0] / p_C[:, 2] + c.center_x()
+        v = c.focal_y() * p_C[:, 1] / p_C[:, 2] + c.center_y()
+        size = int(np.ceil(max(np.ptp(u), np.ptp(v))))
+        size = min(size, c.width(), c.height())
+        left = int(np.clip(round(u.mean() - size / 2), 0, c.width() - size))
+        top = int(np.clip(round(v.mean() - size / 2), 0, c.height() - size))
+        return top, left, size
 
     def spawn_region(self) -> tuple[np.ndarray, np.ndarray]:
         """The xy rectangle objects are dropped over (drop box footprint, or the configured one)."""
@@ -229,11 +261,14 @@ def _arm_base_pose(scenario: Scenario) -> RigidTransform:
     return RigidTransform(rpy, p)
 
 
-def build_station(scenario: Scenario, *, with_planner: bool = False, meshcat=None) -> Station:
+def build_station(scenario: Scenario, *, with_planner: bool = False, grasp_detector=None,
+                  meshcat=None) -> Station:
     """Build the cell's Diagram; pass a Meshcat to watch it (never needed headless).
 
     With `with_planner`, a PrimitivePlanner drives the arm and end effector, and the diagram
-    takes `primitive_request` instead of `arm_command` / `end_effector_command`.
+    takes `primitive_request` instead of `arm_command` / `end_effector_command`. With a
+    `grasp_detector` (models.inference.GraspDetector), a GraspDetectorSystem looks at the
+    camera's workspace crop and the diagram exports `grasp` and `grasps` (robot frame).
     """
     builder = DiagramBuilder()
     config = MultibodyPlantConfig(
@@ -274,7 +309,7 @@ def build_station(scenario: Scenario, *, with_planner: bool = False, meshcat=Non
 
     info = camera_info(scenario)
     X_WC = look_at(scenario.camera.position, scenario.camera.target, scenario.camera.up)
-    _add_camera(builder, scene_graph, scenario, info, X_WC)
+    camera = _add_camera(builder, scene_graph, scenario, info, X_WC)
 
     poses = builder.AddNamedSystem("object_poses", ObjectPoses(
         {spec.name: int(objects.object_body(plant, inst).index())
@@ -289,10 +324,24 @@ def build_station(scenario: Scenario, *, with_planner: bool = False, meshcat=Non
         from pydrake.visualization import AddDefaultVisualization
 
         AddDefaultVisualization(builder, meshcat)
-    diagram = builder.Build()
-    diagram.set_name(scenario.name)
-    return Station(scenario, diagram, plant, scene_graph, arm, ee_instance, tool_frame, specs,
-                   instances, drop_box, info, X_WC, bins)
+    station = Station(scenario, None, plant, scene_graph, arm, ee_instance, tool_frame, specs,
+                      instances, drop_box, info, X_WC, bins)
+    if grasp_detector is not None:
+        _connect_grasp_detector(builder, station, grasp_detector, camera)
+    station.diagram = builder.Build()
+    station.diagram.set_name(scenario.name)
+    return station
+
+
+def _connect_grasp_detector(builder, station: Station, detector, camera: dict) -> None:
+    from drake_manip.systems.grasp_detector import GraspDetectorSystem
+
+    system = builder.AddNamedSystem("grasp_detector", GraspDetectorSystem(
+        detector, station.intrinsics().K, crop=station.image_crop()))
+    for name, port in camera.items():
+        builder.Connect(port, system.GetInputPort(name))
+    builder.ExportOutput(system.GetOutputPort("grasp"), "grasp")
+    builder.ExportOutput(system.GetOutputPort("grasps"), "grasps")
 
 
 def _connect_end_effector(builder, plant, scene_graph, scenario, ee_instance, tool_frame, instances):
@@ -368,3 +417,5 @@ def _add_camera(builder, scene_graph, scenario: Scenario, info: CameraInfo, X_WC
     intrinsics = builder.AddNamedSystem("camera_intrinsics",
                                         ConstantValueSource(AbstractValue.Make(info)))
     builder.ExportOutput(intrinsics.get_output_port(0), "camera_intrinsics")
+    return {"color_image": sensor.color_image_output_port(), "depth_image": depth,
+            "camera_pose": pose.get_output_port(0)}

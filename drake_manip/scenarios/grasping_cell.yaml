@@ -1,7 +1,8 @@
 # Chapter 5 simulation: UR5e with a 140 mm stroke parallel gripper (like a Robotiq 2F-140),
 # an RGB-D camera over the workspace and a placement basket beside it.
 name: grasping_cell
-arm: {model: ur5e}
+# initial_q: the arm parked to the side (-y), out of the camera's view; `home` returns here.
+arm: {model: ur5e, initial_q: [-1.8715, -1.6955, 1.913, -1.7883, -1.5708, -0.3007]}
 end_effector:
   type: parallel_gripper
   stroke: 0.140

@@ -1,7 +1,8 @@
 # Chapter 6 simulation: UR5e with an RG2-like gripper (110 mm stroke), the 0.448 m square
 # workspace in front of the robot, a 640x480 camera with fx = fy = 618.6.
 name: rl_cell
-arm: {model: ur5e}
+# initial_q: the arm parked to the side (-y), out of the camera's view; `home` returns here.
+arm: {model: ur5e, initial_q: [-1.8715, -1.6955, 1.913, -1.7883, -1.5708, -0.3007]}
 end_effector:
   type: parallel_gripper
   stroke: 0.110

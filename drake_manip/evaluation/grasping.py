@@ -1,0 +1,138 @@
+"""The grasp execution protocol of section 5.6: observe, choose a grasp, pick, place in the basket.
+
+An attempt succeeds when an object ends inside the placement basket. A run ends when the table
+is clear or after `max_failures` failed attempts in a row. Policies map what the camera sees to a
+robot-frame grasp: GR-ConvNet through the station's `grasp` port, or a simple baseline (a
+top-down grasp across the minor axis of the highest object's depth blob) for comparison.
+"""
+
+from __future__ import annotations
+
+import dataclasses as dc
+import time
+from typing import Callable
+
+import numpy as np
+from scipy import ndimage
+
+from drake_manip.camera import heightmap
+from drake_manip.evaluation.success import object_in_bin
+from drake_manip.grasp import RobotGrasp
+from drake_manip.primitives import run_primitive
+
+Policy = Callable[[object, object], RobotGrasp]
+BASKET_DROP_HEIGHT = 0.10
+
+
+@dc.dataclass
+class Attempt:
+    """One pick-and-place attempt: the grasp chosen, how each stage ended, and its timings."""
+
+    run: int
+    index: int
+    policy: str
+    grasp: dict
+    pick_status: str
+    grasped: bool
+    success: bool
+    object: str | None
+    times: dict
+
+
+def grconvnet_policy(station, context) -> RobotGrasp:
+    """The best grasp of the station's GraspDetectorSystem (build it with a grasp_detector)."""
+    return station.diagram.GetOutputPort("grasp").Eval(context)
+
+
+def baseline_policy(station, context) -> RobotGrasp:
+    """Top-down grasp across the minor axis of the highest object's blob in the depth heightmap."""
+    workspace = station.heightmap_workspace()
+    color = station.diagram.GetOutputPort("color_image").Eval(context).data[:, :, :3]
+    depth = station.diagram.GetOutputPort("depth_image").Eval(context).data[:, :, 0]
+    _, hm = heightmap(np.ascontiguousarray(color), depth, station.intrinsics().K,
+                      station.X_WC.GetAsMatrix4(), workspace)
+    if hm.max() < 0.01:
+        raise ValueError("baseline policy: nothing higher than 1 cm in the workspace")
+    peak = np.unravel_index(np.argmax(hm), hm.shape)
+    blobs, _ = ndimage.label(hm > 0.5 * hm[peak])
+    rows, cols = np.nonzero(blobs == blobs[peak])
+    pts = np.column_stack([cols, rows]).astype(float)  # (x, y) cell coordinates
+    center = pts.mean(axis=0)
+    evals, evecs = np.linalg.eigh(np.cov((pts - center).T) if len(pts) > 2 else np.eye(2))
+    minor = evecs[:, 0]
+    p_W = workspace.pixel_to_world(center[1], center[0], float(hm[peak]))
+    extent = np.ptp((pts - center) @ minor) * workspace.resolution
+    return RobotGrasp(p_RG=p_W, yaw=float(np.arctan2(minor[1], minor[0])), width=float(extent),
+                      quality=1.0)
+
+
+POLICIES: dict[str, Policy] = {"grconvnet": grconvnet_policy, "baseline": baseline_policy}
+
+
+def objects_on_table(station, context) -> list[str]:
+    """Names of the objects still on the table (not in a bin, not fallen off)."""
+    ws = station.scenario.workspace
+    lo, hi = np.array(ws.bounds_min) - 0.1, np.array(ws.bounds_max) + 0.1
+    names = []
+    for name, X_WO in station.diagram.GetOutputPort("object_poses").Eval(context).items():
+        p = X_WO.translation()
+        on_table = np.all(p[:2] >= lo) and np.all(p[:2] <= hi) and ws.table_height - 0.02 < p[2] < ws.table_height + 0.3
+        in_bin = any(object_in_bin(p, b, ws.table_height) for b in station.bins.values())
+        if on_table and not in_bin:
+            names.append(name)
+    return names
+
+
+def _in_basket(station, context) -> set[str]:
+    basket = station.scenario.workspace.basket
+    z = station.scenario.workspace.table_height
+    return {n for n, X in station.diagram.GetOutputPort("object_poses").Eval(context).items()
+            if object_in_bin(X.translation(), basket, z)}
+
+
+def attempt_pick_and_place(station, simulator, policy: Policy, policy_name: str, run: int,
+                           index: int) -> Attempt:
+    """Observe, detect, pick, and (if something is held) place it in the basket, then go home."""
+    basket = station.scenario.workspace.basket
+    if basket is None:
+        raise ValueError(f"scenario {station.scenario.name!r} has no workspace.basket to place into")
+    context = simulator.get_mutable_context()
+    before = _in_basket(station, context)
+    times = {}
+    t0 = time.perf_counter()
+    try:
+        grasp = policy(station, context)
+    except ValueError as e:
+        times["detect"] = time.perf_counter() - t0
+        return Attempt(run, index, policy_name, {}, f"no grasp: {e}", False, False, None, times)
+    times["detect"] = time.perf_counter() - t0
+    record = {"p_W": [round(float(v), 4) for v in grasp.p_RG], "yaw": round(float(grasp.yaw), 4),
+              "width": round(float(grasp.width), 4), "quality": round(float(grasp.quality), 4)}
+    t0 = time.perf_counter()
+    pick = run_primitive(station, simulator, "pick", grasp.p_RG, grasp.yaw).result
+    times["pick"] = time.perf_counter() - t0
+    if pick.grasped:
+        t0 = time.perf_counter()
+        floor = station.scenario.workspace.table_height + basket.wall
+        run_primitive(station, simulator, "place", (*basket.center_xy, floor + BASKET_DROP_HEIGHT), 0.0)
+        times["place"] = time.perf_counter() - t0
+    t0 = time.perf_counter()
+    run_primitive(station, simulator, "home")
+    simulator.AdvanceTo(context.get_time() + 0.3)  # let a dropped object come to rest
+    times["home"] = time.perf_counter() - t0
+    placed = sorted(_in_basket(station, context) - before)
+    return Attempt(run, index, policy_name, record, pick.status, bool(pick.grasped), bool(placed),
+                   placed[0] if placed else None, times)
+
+
+def summarize(attempts: list[Attempt]) -> dict:
+    """Attempts, successes and pick success rate (successes / attempts), overall and per policy."""
+    out = {}
+    for policy in sorted({a.policy for a in attempts}):
+        mine = [a for a in attempts if a.policy == policy]
+        successes = sum(a.success for a in mine)
+        walls = [sum(a.times.values()) for a in mine]
+        out[policy] = {"attempts": len(mine), "successes": successes,
+                       "pick_success_rate": successes / len(mine) if mine else 0.0,
+                       "wall_s_per_attempt_median": float(np.median(walls)) if walls else 0.0}
+    return out

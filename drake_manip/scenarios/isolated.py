@@ -1,0 +1,17 @@
+"""Isolated-object grasping: one random object at a random pose per attempt, picked into the basket.
+
+    python -m drake_manip.scenarios.isolated           # 200 attempts, shipped weights
+"""
+
+from __future__ import annotations
+
+from drake_manip.scenarios._protocol_cli import parser, run_protocol
+
+
+def main(argv: list[str] | None = None) -> dict:
+    args = parser(__doc__.splitlines()[0], objects=1, runs=200).parse_args(argv)
+    return run_protocol(args, name="isolated", objects_per_run=1, clutter=False)
+
+
+if __name__ == "__main__":
+    main()
