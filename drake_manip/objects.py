@@ -48,6 +48,11 @@ MU_DYNAMIC = 0.8
 RELAXATION_TIME_S = 0.1
 HUNT_CROSSLEY_DISSIPATION_S_M = 10.0
 HYDROELASTIC_MODULUS_PA = 5e6
+# A hydroelastic margin lets SAP see a contact just before it opens; without it light, flat-lying
+# convex pieces (a triangle on its face) chatter at a few mm/s instead of coming to rest. It is
+# not used on the random adversarial hulls: Drake 1.51 fails on some of them with any margin
+# ("Cannot instantiate plane from normal ..." in contact, or "mesh field element was degenerate").
+HYDROELASTIC_MARGIN_M = 1e-3
 
 _MESH_DECIMALS = 6                # OBJ vertices are rounded to 1 µm so files are exact and hashable
 _ANGULAR_LENGTH_M = 0.05          # settle(): angular speed times this length is compared to speed_tol
@@ -261,38 +266,40 @@ def _partition_inertia(shapes_B: list[tuple], density: float) -> SpatialInertia:
     return M_BBo_B
 
 
-def _fmt(values) -> str:
+def _fmt(*values) -> str:
     """Numbers as SDFormat text, 9 significant digits (adding 0.0 turns -0 into 0)."""
     return " ".join(f"{float(v) + 0.0:.9g}" for v in values)
 
 
 def _pose_xml(X: RigidTransform) -> str:
     """An SDFormat <pose> (xyz, roll-pitch-yaw) for the transform X."""
-    return f"<pose>{_fmt(X.translation())} {_fmt(RollPitchYaw(X.rotation()).vector())}</pose>"
+    return f"<pose>{_fmt(*X.translation())} {_fmt(*RollPitchYaw(X.rotation()).vector())}</pose>"
 
 
 def _geometry_xml(shape, collision: bool) -> str:
     """SDFormat <geometry> content of a primitive, or of a convex OBJ (declared convex for collision)."""
     if isinstance(shape, Box):
-        return f"<box><size>{_fmt(shape.size())}</size></box>"
+        return f"<box><size>{_fmt(*shape.size())}</size></box>"
     if isinstance(shape, Cylinder):
-        return (f"<cylinder><radius>{_fmt([shape.radius()])}</radius>"
-                f"<length>{_fmt([shape.length()])}</length></cylinder>")
+        return (f"<cylinder><radius>{_fmt(shape.radius())}</radius>"
+                f"<length>{_fmt(shape.length())}</length></cylinder>")
     if isinstance(shape, Sphere):
-        return f"<sphere><radius>{_fmt([shape.radius()])}</radius></sphere>"
+        return f"<sphere><radius>{_fmt(shape.radius())}</radius></sphere>"
     convex = "<drake:declare_convex/>" if collision else ""
     return f"<mesh><uri>{Path(shape.source().path()).as_uri()}</uri>{convex}</mesh>"
 
 
-def _proximity_xml(shape) -> str:
+def _proximity_xml(shape, margin: float) -> str:
     """Friction, dissipation and compliant-hydroelastic properties of one collision piece."""
-    hint = ""
+    extra = ""
     if isinstance(shape, (Cylinder, Sphere)):  # need a hydroelastic mesh size; coarse keeps SAP fast
-        hint = f"<drake:mesh_resolution_hint>{shape.radius():.9g}</drake:mesh_resolution_hint>"
+        extra += f"<drake:mesh_resolution_hint>{_fmt(shape.radius())}</drake:mesh_resolution_hint>"
+    if margin > 0:
+        extra += f"<drake:hydroelastic_margin>{_fmt(margin)}</drake:hydroelastic_margin>"
     return (
         "<drake:proximity_properties>"
         "<drake:compliant_hydroelastic/>"
-        f"<drake:hydroelastic_modulus>{HYDROELASTIC_MODULUS_PA:.9g}</drake:hydroelastic_modulus>{hint}"
+        f"<drake:hydroelastic_modulus>{_fmt(HYDROELASTIC_MODULUS_PA)}</drake:hydroelastic_modulus>{extra}"
         f"<drake:mu_dynamic>{MU_DYNAMIC}</drake:mu_dynamic><drake:mu_static>{MU_STATIC}</drake:mu_static>"
         f"<drake:relaxation_time>{RELAXATION_TIME_S}</drake:relaxation_time>"
         f"<drake:hunt_crossley_dissipation>{HUNT_CROSSLEY_DISSIPATION_S_M}</drake:hunt_crossley_dissipation>"
@@ -301,7 +308,8 @@ def _proximity_xml(shape) -> str:
 
 
 def _model_sdf(name: str, link: str, shapes_B: list[tuple], M_BBo_B: SpatialInertia, rgba, *,
-               X_MB: RigidTransform = RigidTransform(), extra_xml: str = "") -> str:
+               margin: float = HYDROELASTIC_MARGIN_M, X_MB: RigidTransform = RigidTransform(),
+               extra_xml: str = "") -> str:
     """SDFormat text of one model with one link whose pieces serve as both collision and visual."""
     mass = M_BBo_B.get_mass()
     p_BScm = M_BBo_B.get_com()
@@ -311,9 +319,9 @@ def _model_sdf(name: str, link: str, shapes_B: list[tuple], M_BBo_B: SpatialIner
         pose = _pose_xml(X_BP)
         elements.append(
             f"<collision name='collision_{k}'>{pose}<geometry>{_geometry_xml(shape, True)}</geometry>"
-            f"{_proximity_xml(shape)}</collision>"
+            f"{_proximity_xml(shape, margin)}</collision>"
             f"<visual name='visual_{k}'>{pose}<geometry>{_geometry_xml(shape, False)}</geometry>"
-            f"<material><diffuse>{_fmt(rgba)}</diffuse></material></visual>"
+            f"<material><diffuse>{_fmt(*rgba)}</diffuse></material></visual>"
         )
     body = "\n      ".join(elements)
     return f"""<?xml version="1.0"?>
@@ -322,7 +330,7 @@ def _model_sdf(name: str, link: str, shapes_B: list[tuple], M_BBo_B: SpatialIner
     <link name="{link}">
       {_pose_xml(X_MB)}
       <inertial>
-        <pose>{_fmt(p_BScm)} 0 0 0</pose>
+        <pose>{_fmt(*p_BScm)} 0 0 0</pose>
         <mass>{mass:.9g}</mass>
         <inertia><ixx>{I[0, 0]:.9g}</ixx><iyy>{I[1, 1]:.9g}</iyy><izz>{I[2, 2]:.9g}</izz>
           <ixy>{I[0, 1]:.9g}</ixy><ixz>{I[0, 2]:.9g}</ixz><iyz>{I[1, 2]:.9g}</iyz></inertia>
@@ -337,7 +345,8 @@ def _model_sdf(name: str, link: str, shapes_B: list[tuple], M_BBo_B: SpatialIner
 def _spec(name: str, kind: str, pieces: list[_Piece], density: float, rgba, *,
           overlapping: bool = False) -> ObjectSpec:
     """Centre the pieces on their bounding box (frame B), write hull meshes, compute the mass
-    properties (exact for disjoint pieces, grid-integrated for overlapping hulls), emit SDFormat."""
+    properties (exact for disjoint pieces, grid-integrated for overlapping hulls), emit SDFormat.
+    Overlapping (adversarial) hulls get no hydroelastic margin (see HYDROELASTIC_MARGIN_M)."""
     points = np.vstack([_piece_points(p) for p in pieces])
     p_SB = (points.min(axis=0) + points.max(axis=0)) / 2
     X_BS = RigidTransform(-p_SB)
@@ -354,7 +363,8 @@ def _spec(name: str, kind: str, pieces: list[_Piece], density: float, rgba, *,
     margin = 0.001  # makes half_height and radius conservative
     return ObjectSpec(
         name=name,
-        sdf=_model_sdf(name, BODY_NAME, shapes_B, M_BBo_B, rgba),
+        sdf=_model_sdf(name, BODY_NAME, shapes_B, M_BBo_B, rgba,
+                       margin=0.0 if overlapping else HYDROELASTIC_MARGIN_M),
         mass=M_BBo_B.get_mass(),
         half_height=float(np.abs(p_BV[:, 2]).max()) + margin,
         radius=float(np.linalg.norm(p_BV[:, :2], axis=1).max()) + margin,

@@ -42,6 +42,7 @@ from drake_manip.systems.suction import SuctionCup, SuctionTarget
 RENDERER = "vtk"
 PALM_HEIGHT = 0.03
 FINGER_GAINS = (2000.0, 40.0)
+DROP_BOX_HEIGHT = 0.3  # taller than the pile of dropped objects, so none escapes over the walls
 
 
 @dc.dataclass
@@ -119,7 +120,7 @@ class Station:
             body = objects.object_body(self.plant, instance)
             self.plant.SetFreeBodyPose(plant_context, body, X_WO)
             self.plant.SetFreeBodySpatialVelocity(plant_context, body, _zero_velocity())
-        settle_kwargs = dict(z_floor=z - 0.05)
+        settle_kwargs = dict(z_floor=z - 0.05, max_time=4.0)
         t = objects.settle(simulator, self.plant, self.object_instances, **settle_kwargs)
         if self.drop_box is not None:
             objects.remove_drop_box(self.plant, plant_context, self.drop_box)
@@ -291,7 +292,7 @@ def build_station(scenario: Scenario, *, with_planner: bool = False, grasp_detec
         ws = scenario.workspace
         center = (np.array(ws.bounds_min) + np.array(ws.bounds_max)) / 2
         (drop_box,) = parser.AddModelsFromString(objects.drop_box_sdf(
-            drop_box_inner_size(scenario), 0.15, p_WB=[*center, ws.table_height]), "sdf")
+            drop_box_inner_size(scenario), DROP_BOX_HEIGHT, p_WB=[*center, ws.table_height + 0.001]), "sdf")
     plant.Finalize()
 
     arm_io = builder.AddSystem(arm_interface(plant, arm))

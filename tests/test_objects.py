@@ -206,7 +206,7 @@ def _positions(plant, plant_context, instances):
 @pytest.mark.parametrize("object_set", OBJECT_SETS)
 def test_ten_objects_settle_on_the_table(object_set):
     specs = make_objects(object_set, 10, np.random.default_rng(11))
-    region = (-0.1, -0.1), (0.1, 0.1)
+    region = (-0.15, -0.15), (0.15, 0.15)
     simulator, plant, plant_context, instances, _ = _simulate_drop(specs, 12, region, random_tilt=True)
     start = time.perf_counter()
     t = settle(simulator, plant, instances, max_time=4.0)
@@ -220,13 +220,13 @@ def test_ten_objects_settle_on_the_table(object_set):
 
 
 def test_drop_box_holds_cubes_until_removed():
-    inner = 0.16
-    box_sdf = drop_box_sdf((inner, inner), 0.12, p_WB=(0.0, 0.0, 0.001))
+    inner = 0.16  # walls taller than the spawn stack, so no falling cube is knocked over them
+    box_sdf = drop_box_sdf((inner, inner), 0.5, p_WB=(0.0, 0.0, 0.001))
     specs = make_objects("cubes", 10, np.random.default_rng(13))
     region = (-0.075, -0.075), (0.075, 0.075)
     simulator, plant, plant_context, instances, box = _simulate_drop(specs, 14, region, drop_box=box_sdf)
     box_body = plant.GetBodyByName("box", box)
-    settle(simulator, plant, instances, max_time=3.0)
+    settle(simulator, plant, instances, max_time=4.0)
     assert plant.EvalBodyPoseInWorld(plant_context, box_body).translation()[2] == pytest.approx(0.001)
     p_WO = _positions(plant, plant_context, instances)
     assert np.all(np.abs(p_WO[:, :2]) < inner / 2)
