@@ -19,7 +19,6 @@ from pydrake.multibody.plant import MultibodyPlant
 from pydrake.solvers import Solve
 from pydrake.trajectories import PiecewisePolynomial
 
-from drake_manip import assets
 from drake_manip.scenario import Scenario
 
 PRIMITIVES = ("push", "pick", "place", "home")
@@ -84,15 +83,10 @@ def R_WT_top_down(theta: float) -> RotationMatrix:
 
 def build_arm_plant(scenario: Scenario):
     """A plant of the fixtures, arm and end effector only (no loose objects), for planning."""
-    from drake_manip.robots import add_arm, offline_parser
-    from drake_manip.station import _add_end_effector, _add_fixtures, _arm_base_pose
+    from drake_manip.station import add_cell_models
 
     plant = MultibodyPlant(0.0)
-    parser = offline_parser(plant)
-    parser.package_map().AddPackageXml(str(assets.PACKAGE_XML))
-    _add_fixtures(plant, parser, scenario)
-    arm = add_arm(plant, scenario.arm.model, _arm_base_pose(scenario), side=scenario.arm.side)
-    ee_instance, tool_frame = _add_end_effector(plant, parser, scenario, arm)
+    arm, ee_instance, tool_frame, _ = add_cell_models(plant, scenario)
     plant.Finalize()
     return plant, arm, ee_instance, tool_frame
 
@@ -137,12 +131,14 @@ class MotionPlanner:
         best = None
         yaws = (theta, theta + np.pi) if symmetric else (theta,)
         for yaw in yaws:
-            q = self._ik(np.asarray(p_WT, dtype=float), R_WT_top_down(yaw), q_seed)
+            q = self.solve_tool_pose(np.asarray(p_WT, dtype=float), R_WT_top_down(yaw), q_seed)
             if q is not None and (best is None or np.linalg.norm(q - q_seed) < np.linalg.norm(best - q_seed)):
                 best = q
         return best
 
-    def _ik(self, p_WT, R_WT, q_seed):
+    def solve_tool_pose(self, p_WT, R_WT, q_seed):
+        """Arm q putting the tool frame at (p_WT, R_WT) within 0.5 mm / 0.5°, nearest the seed;
+        None when IK finds no solution."""
         t0 = time.perf_counter()
         ik = InverseKinematics(self.plant, with_joint_limits=True)
         q = ik.q()

@@ -205,7 +205,7 @@ def camera_info(scenario: Scenario) -> CameraInfo:
     return CameraInfo(c.width, c.height, c.fx, c.fy, cx, cy)
 
 
-def _add_end_effector(plant, parser, scenario: Scenario, arm: ArmModel):
+def add_end_effector(plant, parser, scenario: Scenario, arm: ArmModel):
     ee = scenario.end_effector
     if ee.type == "parallel_gripper":
         sdf = assets.render(
@@ -236,7 +236,7 @@ def _add_end_effector(plant, parser, scenario: Scenario, arm: ArmModel):
     return instance, plant.GetFrameByName(tool, instance)
 
 
-def _add_fixtures(plant, parser, scenario: Scenario) -> dict[str, BinConfig]:
+def add_fixtures(plant, parser, scenario: Scenario) -> dict[str, BinConfig]:
     ws = scenario.workspace
     sdf = assets.render("table.sdf", size_x=float(ws.table_size[0]), size_y=float(ws.table_size[1]))
     (table,) = parser.AddModelsFromString(sdf, "sdf")
@@ -252,7 +252,7 @@ def _add_fixtures(plant, parser, scenario: Scenario) -> dict[str, BinConfig]:
     return bins
 
 
-def _arm_base_pose(scenario: Scenario) -> RigidTransform:
+def arm_base_pose(scenario: Scenario) -> RigidTransform:
     cfg = scenario.arm
     X = DEFAULT_BASE_POSES[cfg.model]
     if cfg.base_xyz is None and cfg.base_rpy_deg is None:
@@ -260,6 +260,17 @@ def _arm_base_pose(scenario: Scenario) -> RigidTransform:
     rpy = RollPitchYaw(np.deg2rad(cfg.base_rpy_deg)) if cfg.base_rpy_deg is not None else X.rotation()
     p = cfg.base_xyz if cfg.base_xyz is not None else X.translation()
     return RigidTransform(rpy, p)
+
+
+def add_cell_models(plant, scenario: Scenario):
+    """Parse the fixed part of a cell into `plant` (before Finalize): table, bins, arm, end
+    effector. Returns (arm, end-effector instance, tool frame T, bins by name)."""
+    parser = offline_parser(plant)
+    parser.package_map().AddPackageXml(str(assets.PACKAGE_XML))
+    bins = add_fixtures(plant, parser, scenario)
+    arm = add_arm(plant, scenario.arm.model, arm_base_pose(scenario), side=scenario.arm.side)
+    ee_instance, tool_frame = add_end_effector(plant, parser, scenario, arm)
+    return arm, ee_instance, tool_frame, bins
 
 
 def build_station(scenario: Scenario, *, with_planner: bool = False, grasp_detector=None,
@@ -278,11 +289,7 @@ def build_station(scenario: Scenario, *, with_planner: bool = False, grasp_detec
         contact_model=scenario.plant.contact_model,
     )
     plant, scene_graph = AddMultibodyPlant(config, builder)
-    parser = offline_parser(plant)
-    parser.package_map().AddPackageXml(str(assets.PACKAGE_XML))
-    bins = _add_fixtures(plant, parser, scenario)
-    arm = add_arm(plant, scenario.arm.model, _arm_base_pose(scenario), side=scenario.arm.side)
-    ee_instance, tool_frame = _add_end_effector(plant, parser, scenario, arm)
+    arm, ee_instance, tool_frame, bins = add_cell_models(plant, scenario)
     cfg = scenario.objects
     specs = (objects.make_objects(cfg.set, cfg.count, np.random.default_rng(cfg.seed),
                                   difficulty=cfg.difficulty) if cfg.count > 0 else [])
@@ -291,7 +298,7 @@ def build_station(scenario: Scenario, *, with_planner: bool = False, grasp_detec
     if cfg.drop_box and specs:
         ws = scenario.workspace
         center = (np.array(ws.bounds_min) + np.array(ws.bounds_max)) / 2
-        (drop_box,) = parser.AddModelsFromString(objects.drop_box_sdf(
+        (drop_box,) = offline_parser(plant).AddModelsFromString(objects.drop_box_sdf(
             drop_box_inner_size(scenario), DROP_BOX_HEIGHT, p_WB=[*center, ws.table_height + 0.001]), "sdf")
     plant.Finalize()
 
@@ -310,7 +317,7 @@ def build_station(scenario: Scenario, *, with_planner: bool = False, grasp_detec
 
     info = camera_info(scenario)
     X_WC = look_at(scenario.camera.position, scenario.camera.target, scenario.camera.up)
-    camera = _add_camera(builder, scene_graph, scenario, info, X_WC)
+    camera = add_camera(builder, scene_graph, scenario, info, X_WC)
 
     poses = builder.AddNamedSystem("object_poses", ObjectPoses(
         {spec.name: int(objects.object_body(plant, inst).index())
@@ -396,7 +403,7 @@ def _connect_planner(builder, scenario, arm, arm_io, ee_command, ee_state) -> No
     builder.ExportOutput(planner.GetOutputPort("primitive_result"), "primitive_result")
 
 
-def _add_camera(builder, scene_graph, scenario: Scenario, info: CameraInfo, X_WC: RigidTransform):
+def add_camera(builder, scene_graph, scenario: Scenario, info: CameraInfo, X_WC: RigidTransform):
     scene_graph.AddRenderer(RENDERER, MakeRenderEngineVtk(RenderEngineVtkParams()))
     near, far = scenario.camera.depth_range
     core = RenderCameraCore(RENDERER, info, ClippingRange(0.5 * near, 2.0 * far), RigidTransform())

@@ -110,7 +110,9 @@ def test_gripper_opens_and_closes_to_commanded_width(preset):
 
 
 def test_suction_cup_lifts_a_cube_and_drops_it_when_released():
-    station = build_station(_one_cube("suction_cell"))
+    scenario = _one_cube("suction_cell")
+    scenario.arm.initial_q = None  # start at the arm's home, with the cup over the table
+    station = build_station(scenario)
     simulator = station.create_simulator()
     context = simulator.get_mutable_context()
     plant, plant_context = station.plant, station.plant.GetMyMutableContextFromRoot(context)

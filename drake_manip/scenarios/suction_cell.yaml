@@ -1,7 +1,8 @@
 # Chapter 6 real-world bin picking, simulated: UR10 with a suction cup over two bins; objects
 # start in the source bin (bins[0]) and go to the destination bin (bins[1]).
 name: suction_cell
-arm: {model: ur10}
+# initial_q: the arm parked behind its base (-x), out of the camera's view; `home` returns here.
+arm: {model: ur10, initial_q: [2.8648, -1.698, 2.0404, -1.9133, -1.5708, 1.294]}
 end_effector:
   type: suction
   cup_radius: 0.015

@@ -1,0 +1,61 @@
+"""Block stacking (REFERENCE §6): build a stack of `goal_height` cubes from 10 on the table.
+
+Cubes (5 cm) are dropped at random over the workspace. Progress P is the stack height measured from
+the depth heightmap over the goal height (`stack_height_from_depth`, clipped to 1); a place
+succeeds when that height grew, and a step that lowers it is flagged as a progress reversal. The
+task is done when the ground-truth stack (`stack_height` of the cubes not in the gripper) reaches
+the goal; `info` reports both heights.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from drake_manip.envs.base import PrimitiveEnv, Transition, task_scenario
+from drake_manip.evaluation.success import stack_height, stack_height_from_depth
+from drake_manip.scenario import Scenario
+
+BLOCK_SIZE = 0.05       # m, the edge of the "cubes" object set
+ACTIONS_PER_LEVEL = 10  # default action cap: this many primitives per block to add
+
+
+class BlockStacking(PrimitiveEnv):
+    """Stack `num_cubes` cubes into a tower `goal_height` (2..5) high, by picking and placing.
+
+    The cube drop poses come from the seed given to `reset`; other keyword arguments go to
+    `PrimitiveEnv`. The action cap defaults to ACTIONS_PER_LEVEL · (goal_height − 1).
+    """
+
+    def __init__(self, goal_height: int = 4, num_cubes: int = 10, *, scenario: str | Scenario = "rl_cell",
+                 max_actions: int | None = None, **kwargs):
+        if not 2 <= goal_height <= num_cubes:
+            raise ValueError(f"goal_height must be in 2..num_cubes ({num_cubes}), got {goal_height}")
+        self.goal_height = goal_height
+        super().__init__(task_scenario(scenario, "cubes", num_cubes, 0, False),
+                         max_actions=max_actions or ACTIONS_PER_LEVEL * (goal_height - 1), **kwargs)
+
+    def _height_from_depth(self, depth_hm: np.ndarray) -> int:
+        return stack_height_from_depth(depth_hm, BLOCK_SIZE)
+
+    def _true_height(self) -> int:
+        """Ground truth: the tallest column of cubes in play, not counting a cube in the gripper."""
+        on_table = self._in_play.copy()
+        on_table[self._held()] = False
+        p_WO = self._positions()[on_table]
+        return stack_height(p_WO, BLOCK_SIZE, self.obs_workspace.z_table) if len(p_WO) else 0
+
+    def _progress(self, depth_hm: np.ndarray) -> float:
+        return min(self._height_from_depth(depth_hm) / self.goal_height, 1.0)
+
+    def _place_success(self, t: Transition, depth_before: np.ndarray, depth_after: np.ndarray) -> bool:
+        return self._height_from_depth(depth_after) > self._height_from_depth(depth_before)
+
+    def _progress_reversal(self, depth_before: np.ndarray, depth_after: np.ndarray) -> bool:
+        return self._height_from_depth(depth_after) < self._height_from_depth(depth_before)
+
+    def _task_done_reason(self) -> str:
+        return "task_done" if self._true_height() >= self.goal_height else ""
+
+    def _task_info(self) -> dict:
+        return {"goal_height": self.goal_height, "stack_height": self._true_height(),
+                "stack_height_depth": self._height_from_depth(self._obs[1])}

@@ -1,0 +1,114 @@
+"""Mixed-item bin picking with suction (REFERENCE §6): move every object from one bin to the other.
+
+The suction cell's bins[0] starts as the source bin and bins[1] as the destination. There are two
+heightmap workspaces, each the station's 0.448 m square recentred on a bin, heights measured from
+that bin's floor. The observation, and the (row, col) of push and pick actions, cover the current
+source bin; a place action's (row, col) is the same cell of the destination bin's workspace (its z
+from that bin's heightmap), so a place always goes into the destination bin.
+
+When no object in play is left in the source bin (and none is held), the bins swap roles and the
+observation moves to the new source: `info["bins_swapped"]` marks that step. The task is done
+after `transfers` swaps; it ends early ("objects_lost") if both bins are empty. Progress P is the
+cleared fraction of the source bin's floor (walls masked out); a place succeeds when the object it
+let go lies in the destination bin.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from drake_manip.camera import Workspace
+from drake_manip.envs.base import ACTIONS_PER_OBJECT, PrimitiveEnv, Transition, recentred, task_scenario
+from drake_manip.evaluation.success import object_in_bin
+from drake_manip.scenario import BinConfig, Scenario
+
+WALL_MARGIN = 0.01  # m: heightmap cells this close to a bin wall are left out of progress
+
+
+def interior_mask(workspace: Workspace, bin_cfg: BinConfig, margin: float = WALL_MARGIN) -> np.ndarray:
+    """Cells of `workspace` whose centres lie over the bin's floor, at least `margin` from a wall."""
+    rows, cols = np.indices(workspace.shape)
+    offset = workspace.center_of(rows, cols) - np.asarray(bin_cfg.center_xy, dtype=float)
+    half = np.asarray(bin_cfg.inner_size[:2], dtype=float) / 2 - margin
+    return np.all(np.abs(offset) <= half, axis=-1)
+
+
+class SuctionBinPicking(PrimitiveEnv):
+    """Pick `num_objects` household objects out of the source bin and place them in the other.
+
+    The objects are fixed per env by `object_seed`; their drop poses over the source bin come from
+    the seed given to `reset`. Other keyword arguments go to `PrimitiveEnv`; the action cap
+    defaults to ACTIONS_PER_OBJECT per object and transfer.
+    """
+
+    def __init__(self, num_objects: int = 10, *, object_set: str = "household", object_seed: int = 0,
+                 transfers: int = 2, scenario: str | Scenario = "suction_cell",
+                 max_actions: int | None = None, **kwargs):
+        if num_objects < 1 or transfers < 1:
+            raise ValueError(f"num_objects and transfers must be positive, got {num_objects}, {transfers}")
+        self.transfers = transfers
+        super().__init__(task_scenario(scenario, object_set, num_objects, object_seed, False),
+                         max_actions=max_actions or ACTIONS_PER_OBJECT * num_objects * transfers, **kwargs)
+        bins = self.station.scenario.workspace.bins
+        if len(bins) < 2:
+            raise ValueError(f"bin picking needs a scenario with two bins, got {[b.name for b in bins]}")
+        table = self.station.scenario.workspace.table_height
+        self.bins = list(bins[:2])
+        self.bin_workspaces = [recentred(self.obs_workspace, b.center_xy, table + b.wall) for b in self.bins]
+        self._interiors = [interior_mask(ws, b) for ws, b in zip(self.bin_workspaces, self.bins)]
+        self._source = 0
+        self._swaps = 0
+        self._swapped = False
+        self.obs_workspace = self.bin_workspaces[0]
+
+    @property
+    def source_bin(self) -> BinConfig:
+        return self.bins[self._source]
+
+    @property
+    def destination_bin(self) -> BinConfig:
+        return self.bins[1 - self._source]
+
+    def _in_bin(self, bin_cfg: BinConfig) -> np.ndarray:
+        """Which objects in play, and not held, lie inside `bin_cfg`."""
+        table = self.station.scenario.workspace.table_height
+        inside = np.array([object_in_bin(p, bin_cfg, table) for p in self._positions()], bool)
+        inside[self._held()] = False
+        return inside & self._in_play
+
+    def _spawn(self, rng: np.random.Generator, options: dict) -> None:
+        self._source, self._swaps, self._swapped = 0, 0, False
+        self.obs_workspace = self.bin_workspaces[0]
+        super()._spawn(rng, options)
+
+    def _progress_mask(self) -> np.ndarray:
+        return self._interiors[self._source]
+
+    def _action_workspace(self, primitive: str) -> Workspace:
+        return self.bin_workspaces[1 - self._source] if primitive == "place" else self.obs_workspace
+
+    def _place_success(self, t: Transition, depth_before: np.ndarray, depth_after: np.ndarray) -> bool:
+        table = self.station.scenario.workspace.table_height
+        released = set(t.held_before) - set(t.held_after)
+        return any(object_in_bin(t.p_WO_after[i], self.destination_bin, table) for i in released)
+
+    def _advance_task(self, t: Transition) -> bool:
+        self._swapped = (not t.held_after and not np.any(self._in_bin(self.source_bin))
+                         and bool(np.any(self._in_bin(self.destination_bin))))
+        if self._swapped:
+            self._source = 1 - self._source
+            self._swaps += 1
+            self.obs_workspace = self.bin_workspaces[self._source]
+        return self._swapped
+
+    def _task_done_reason(self) -> str:
+        if self._swaps >= self.transfers:
+            return "task_done"
+        if not np.any(self._in_bin(self.source_bin) | self._in_bin(self.destination_bin)) and not self._held():
+            return "objects_lost"
+        return ""
+
+    def _task_info(self) -> dict:
+        return {"source_bin": self.source_bin.name, "swaps": self._swaps, "bins_swapped": self._swapped,
+                "objects_in_source": int(np.count_nonzero(self._in_bin(self.source_bin))),
+                "objects_in_destination": int(np.count_nonzero(self._in_bin(self.destination_bin)))}

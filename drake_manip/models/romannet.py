@@ -1,0 +1,240 @@
+"""RoManNet and PAC-RoManNet (Kumra 2022, chapter 6): one lightweight GR-ConvNet per primitive.
+
+Each of PushNet, PickNet and PlaceNet maps the 4×224×224 RGB-D heightmap (depth first, then R, G,
+B, as GR-ConvNet) to a Q map ``B×1×224×224`` and an angle map ``B×2×224×224``. PAC-RoManNet
+(``pac=True``) feeds every net the previous action's Q map as a fifth input channel.
+
+Angle representation: the angle map holds (cos mθ, sin mθ) with m = :data:`ANGLE_MULTIPLE`:
+m = 2 for pick and place, whose parallel-jaw orientations θ and θ + π are the same grasp (the
+encoding is π-periodic, so training θ trains its 180°-opposite too, as the dissertation asks),
+and m = 1 for push, which moves 10 cm *along* θ, so θ and θ + π are different pushes. θ is
+measured in the heightmap from +col (world +x) towards +row (world +y); see :func:`decode_angle`.
+
+The "lightweight" variant is GR-ConvNet's encoder and decoder (built by
+:class:`~drake_manip.models.grconvnet.GRConvNet`, so the layer table lives in one place) with
+fewer filters and residual blocks and two heads (Q, angle) instead of four.
+"""
+
+from __future__ import annotations
+
+import os
+from pathlib import Path
+from typing import Mapping, NamedTuple
+
+import numpy as np
+import torch
+from safetensors.torch import save_file
+from torch import nn
+
+from drake_manip.models.grconvnet import INPUT_SIZE, RESIDUAL_BLOCKS, GRConvNet
+from drake_manip.models.weights import WeightsError, _read
+
+#: Primitive names, in the order used for stacked masks and stored action indices.
+PRIMITIVES = ("push", "pick", "place")
+#: m in the (cos mθ, sin mθ) angle encoding: pick and place are symmetric under θ → θ + π.
+ANGLE_MULTIPLE = {"push": 1, "pick": 2, "place": 2}
+#: Heights (metres above the table) are divided by this before entering the nets (5 cm → 0.5).
+DEPTH_SCALE = 0.1
+#: Value of the ``format`` metadata field of RoManNet weight files.
+FORMAT = "drake_manip.romannet"
+_ARCHITECTURE = {"channels": int, "blocks": int, "version": int, "input_size": int,
+                 "pac": lambda s: {"True": True, "False": False}[s]}
+
+
+class PrimitiveMaps(NamedTuple):
+    """One net's output: Q ``B×1×H×W`` and the angle encoding (cos mθ, sin mθ) ``B×2×H×W``."""
+
+    q: torch.Tensor
+    angle: torch.Tensor
+
+
+def heightmap_to_tensor(color: np.ndarray, depth: np.ndarray) -> torch.Tensor:
+    """Network input ``B×4×H×W`` float32 (depth / DEPTH_SCALE, then RGB / 255) from heightmaps.
+
+    ``color`` is ``(B,)H×W×3`` uint8 and ``depth`` ``(B,)H×W`` heights in metres (any float dtype,
+    float16 from the replay included); a single map gets a batch axis of 1.
+    """
+    color, depth = np.asarray(color), np.asarray(depth)
+    if color.dtype != np.uint8 or color.shape[-1:] != (3,) or color.shape[:-1] != depth.shape or depth.ndim not in (2, 3):
+        raise ValueError(
+            f"expected color uint8 (B,)H×W×3 and depth (B,)H×W with matching H×W, got color {color.dtype} "
+            f"{color.shape} and depth {depth.dtype} {depth.shape}"
+        )
+    if not np.issubdtype(depth.dtype, np.floating):
+        raise ValueError(f"depth must hold heights in metres as floats, got dtype {depth.dtype}")
+    if depth.ndim == 2:
+        color, depth = color[None], depth[None]
+    rgb = torch.from_numpy(np.ascontiguousarray(color)).permute(0, 3, 1, 2).float() / 255.0
+    height = torch.from_numpy(depth.astype(np.float32, copy=False)).unsqueeze(1) / DEPTH_SCALE
+    return torch.cat((height, rgb), dim=1)
+
+
+def decode_angle(angle: torch.Tensor, primitive: str) -> torch.Tensor:
+    """θ from an angle map ``(B×)2×H×W`` of (cos mθ, sin mθ).
+
+    Push: θ in (−π, π]; pick and place: θ in (−π/2, π/2] (their θ and θ + π coincide).
+    """
+    m = ANGLE_MULTIPLE[primitive]
+    return torch.atan2(angle[..., 1, :, :], angle[..., 0, :, :]) / m
+
+
+def encode_angle(theta: torch.Tensor, primitive: str) -> torch.Tensor:
+    """(cos mθ, sin mθ) stacked on a new axis -1: the label of an executed angle θ."""
+    m = ANGLE_MULTIPLE[primitive]
+    return torch.stack((torch.cos(m * theta), torch.sin(m * theta)), dim=-1)
+
+
+class PrimitiveNet(nn.Module):
+    """A lightweight GR-ConvNet: encoder, ``blocks`` residual blocks, decoder, a Q and an angle head."""
+
+    def __init__(self, in_channels: int, channels: int, blocks: int, version: int):
+        super().__init__()
+        if not 1 <= blocks <= RESIDUAL_BLOCKS:
+            raise ValueError(f"blocks must be in [1, {RESIDUAL_BLOCKS}] (GR-ConvNet's residual stage), got {blocks}")
+        # Dropout 0: dropout noise in Q would leak into the bootstrapped targets.
+        base = GRConvNet(in_channels=in_channels, channels=channels, version=version, dropout=0.0)
+        self.features = nn.Sequential(base.encoder, base.residual[:blocks], base.decoder)
+        self.q_head = nn.Conv2d(channels, 1, 2)
+        self.angle_head = nn.Conv2d(channels, 2, 2)
+
+    def forward(self, x: torch.Tensor) -> PrimitiveMaps:
+        features = self.features(x)
+        return PrimitiveMaps(self.q_head(features), self.angle_head(features))
+
+
+class RoManNet(nn.Module):
+    """PushNet, PickNet and PlaceNet (``nets[primitive]``); ``pac=True`` makes it PAC-RoManNet.
+
+    ``channels`` (k) and ``blocks`` (residual blocks) set how light each net is; ``version`` picks
+    GR-ConvNet's activation (1: ReLU, 2: Mish). ``input_size`` is the side of the square heightmap:
+    224 for the task; GR-ConvNet's layers give same-size maps for any multiple of 4, which lets
+    tests learn on small maps.
+    """
+
+    def __init__(self, channels: int = 16, pac: bool = False, *, blocks: int = 2, version: int = 2,
+                 input_size: int = INPUT_SIZE):
+        super().__init__()
+        if not (isinstance(input_size, int) and input_size >= 8 and input_size % 4 == 0):
+            raise ValueError(f"input_size must be a multiple of 4 (at least 8), got {input_size!r}")
+        self.channels, self.pac, self.blocks, self.version = channels, bool(pac), blocks, version
+        self.input_size = input_size
+        in_channels = 5 if self.pac else 4
+        self.nets = nn.ModuleDict({p: PrimitiveNet(in_channels, channels, blocks, version) for p in PRIMITIVES})
+
+    @property
+    def config(self) -> dict[str, int | bool]:
+        """Constructor arguments that rebuild this architecture (stored with saved weights)."""
+        return {"channels": self.channels, "blocks": self.blocks, "version": self.version,
+                "input_size": self.input_size, "pac": self.pac}
+
+    def inputs(self, obs: torch.Tensor, prev_q: torch.Tensor | None = None) -> torch.Tensor:
+        """The checked net input: ``obs`` (B×4×S×S, S = input_size), plus ``prev_q`` (B×1×S×S, zeros
+        when None: no previous action yet) as a fifth channel for PAC-RoManNet."""
+        size = self.input_size
+        expected = (4, size, size)
+        if obs.ndim != 4 or tuple(obs.shape[1:]) != expected:
+            raise ValueError(f"RoManNet expects obs B×{'×'.join(map(str, expected))}, got {tuple(obs.shape)}")
+        if not self.pac:
+            if prev_q is not None:
+                raise ValueError("prev_q was given but this RoManNet has pac=False (build it with pac=True)")
+            return obs
+        if prev_q is None:
+            prev_q = obs.new_zeros((obs.shape[0], 1, size, size))
+        if tuple(prev_q.shape) != (obs.shape[0], 1, size, size):
+            raise ValueError(f"prev_q must be {obs.shape[0]}×1×{size}×{size}, got {tuple(prev_q.shape)}")
+        return torch.cat((obs, prev_q.to(obs.dtype)), dim=1)
+
+    def forward_primitive(self, primitive: str, obs: torch.Tensor, prev_q: torch.Tensor | None = None) -> PrimitiveMaps:
+        """One net's maps: lets a learner run (and backpropagate through) only the executed net."""
+        if primitive not in self.nets:
+            raise ValueError(f"unknown primitive {primitive!r}; expected one of {PRIMITIVES}")
+        return self.nets[primitive](self.inputs(obs, prev_q))
+
+    def forward(self, obs: torch.Tensor, prev_q: torch.Tensor | None = None) -> dict[str, PrimitiveMaps]:
+        x = self.inputs(obs, prev_q)
+        return {p: net(x) for p, net in self.nets.items()}
+
+
+class BestAction(NamedTuple):
+    """The greedy action: primitive, heightmap pixel, angle θ (radians) and its Q value."""
+
+    primitive: str
+    row: int
+    col: int
+    theta: float
+    q: float
+
+
+def stack_mask(mask, shape: tuple[int, int]) -> torch.Tensor:
+    """A ``3×H×W`` bool tensor (PRIMITIVES order) from None (all allowed), an H×W mask shared by
+    every primitive, a 3×H×W mask, or a dict primitive → H×W (absent primitives are excluded)."""
+    if mask is None:
+        return torch.ones((len(PRIMITIVES), *shape), dtype=torch.bool)
+    if isinstance(mask, Mapping):
+        unknown = sorted(set(mask) - set(PRIMITIVES))
+        if unknown:
+            raise ValueError(f"mask names unknown primitives {unknown}; expected a subset of {PRIMITIVES}")
+        zeros = np.zeros(shape, dtype=bool)
+        mask = np.stack([np.asarray(mask.get(p, zeros)) for p in PRIMITIVES])
+    mask = torch.as_tensor(np.asarray(mask))
+    if mask.dtype != torch.bool:
+        raise ValueError(f"mask must be boolean, got {mask.dtype}")
+    if tuple(mask.shape) == tuple(shape):
+        mask = mask.expand(len(PRIMITIVES), *shape)
+    if tuple(mask.shape) != (len(PRIMITIVES), *shape):
+        raise ValueError(f"mask must be {shape} or {(len(PRIMITIVES), *shape)}, got {tuple(mask.shape)}")
+    return mask
+
+
+def best_action(outputs: Mapping[str, PrimitiveMaps], mask=None) -> BestAction:
+    """Argmax over the three Q maps of one observation (batch 1), restricted to ``mask``
+    (see :func:`stack_mask`); θ is read from the chosen net's angle map at the chosen pixel."""
+    q = torch.stack([outputs[p].q for p in PRIMITIVES]).detach()
+    if q.shape[1:3] != (1, 1):
+        raise ValueError(f"best_action expects outputs of one observation (B×1×H×W with B = 1), got {tuple(q.shape[1:])}")
+    q = q[:, 0, 0].cpu()
+    allowed = stack_mask(mask, tuple(q.shape[1:]))
+    if not allowed.any():
+        raise ValueError("mask excludes every action")
+    index = int(torch.where(allowed, q, -torch.inf).argmax())
+    p, row, col = np.unravel_index(index, tuple(q.shape))
+    primitive = PRIMITIVES[p]
+    theta = decode_angle(outputs[primitive].angle[0, :, row : row + 1, col : col + 1].detach().cpu(), primitive)
+    return BestAction(primitive, int(row), int(col), float(theta), float(q[p, row, col]))
+
+
+def save_romannet(model: RoManNet, path: str | os.PathLike, metadata: Mapping[str, str] | None = None) -> Path:
+    """Write ``model``'s weights and architecture (plus string ``metadata``) as safetensors, atomically."""
+    if not isinstance(model, RoManNet):
+        raise TypeError(f"save_romannet expects a RoManNet, got {type(model).__name__}")
+    extra = dict(metadata or {})
+    reserved = sorted(set(extra) & ({"format"} | set(_ARCHITECTURE)))
+    if reserved:
+        raise ValueError(f"metadata fields {reserved} are set from the model and cannot be given")
+    bad = sorted(str(k) for k, v in extra.items() if not (isinstance(k, str) and isinstance(v, str)))
+    if bad:
+        raise TypeError(f"metadata keys and values must be str; not so for {bad}")
+    header = {"format": FORMAT, **{k: str(v) for k, v in model.config.items()}, **extra}
+    path = Path(path)
+    tmp = path.with_name(path.name + ".tmp")
+    save_file({k: t.detach().cpu().contiguous() for k, t in model.state_dict().items()}, str(tmp), metadata=header)
+    os.replace(tmp, path)
+    return path
+
+
+def load_romannet(path: str | os.PathLike, device: str | torch.device | None = None) -> RoManNet:
+    """Rebuild the RoManNet described in the file's metadata, load its weights strictly, and return
+    it in eval mode on ``device`` (CPU if None); failures are :class:`WeightsError` naming the file."""
+    path = Path(path)
+    metadata, tensors = _read(path)
+    if metadata.get("format") != FORMAT:
+        raise WeightsError(f"{path}: metadata format is {metadata.get('format')!r}, expected {FORMAT!r}")
+    try:
+        model = RoManNet(**{k: parse(metadata[k]) for k, parse in _ARCHITECTURE.items()})
+    except (KeyError, ValueError) as exc:
+        raise WeightsError(f"{path}: missing or invalid architecture metadata {sorted(_ARCHITECTURE)}: {exc!r}") from exc
+    try:
+        model.load_state_dict(tensors, strict=True)
+    except RuntimeError as exc:
+        raise WeightsError(f"{path}: tensors do not match the architecture {model.config}: {exc}") from exc
+    return model.to(device or "cpu").eval()

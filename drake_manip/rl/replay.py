@@ -1,0 +1,224 @@
+"""Prioritized experience replay with stochastic rank-based sampling (Schaul et al. 2016), as
+RoManNet's learner uses it (REFERENCE §6).
+
+Priority is |TD error|; an item of rank r (1 = largest priority) is drawn with probability
+``P(r) = r^−α / Σ_k k^−α``. A batch of n is drawn stratified: the cumulative distribution is split
+into n equal segments and one item is drawn in each, so a batch covers the whole ranking. New
+items get the largest priority seen so far, so each is replayed soon. Importance weights
+``w = (N·P)^−β`` are divided by the largest possible one (the last rank's), so they lie in (0, 1].
+
+Storage is compact and preallocated (numpy zeros, so untouched capacity costs no memory until
+written): colour heightmaps uint8, depth heightmaps float16 metres (2 bytes like uint16 mm, but
+finer: below 0.25 mm error up to 0.5 m), PAC's previous Q map float16. ``state_dict()`` holds only
+numpy arrays, so :meth:`RankBasedReplay.save` writes a plain ``.npz`` loaded with
+``allow_pickle=False``.
+"""
+
+from __future__ import annotations
+
+import os
+from dataclasses import dataclass, fields
+from pathlib import Path
+
+import numpy as np
+
+from drake_manip.models.romannet import INPUT_SIZE, PRIMITIVES
+
+#: Rank-based prioritization exponents from Schaul et al. (α for sampling, β for importance weights).
+DEFAULT_ALPHA = 0.7
+DEFAULT_BETA = 0.5
+
+
+@dataclass
+class Transition:
+    """One step: heightmaps before (color H×W×3 uint8, depth H×W metres), the executed action
+    (primitive name, pixel, θ), its reward R(s_t+1, a_t), the heightmaps after, whether the episode
+    ended there, and for PAC-RoManNet the previous action's Q map that was fed with ``color/depth``."""
+
+    color: np.ndarray
+    depth: np.ndarray
+    primitive: str
+    row: int
+    col: int
+    theta: float
+    reward: float
+    next_color: np.ndarray
+    next_depth: np.ndarray
+    done: bool
+    prev_q: np.ndarray | None = None
+
+
+@dataclass
+class Batch:
+    """Sampled transitions as stacked arrays (``primitive`` as indices into PRIMITIVES), with their
+    buffer ``indices`` (for :meth:`RankBasedReplay.update_priorities`) and importance ``weights``."""
+
+    color: np.ndarray
+    depth: np.ndarray
+    primitive: np.ndarray
+    row: np.ndarray
+    col: np.ndarray
+    theta: np.ndarray
+    reward: np.ndarray
+    next_color: np.ndarray
+    next_depth: np.ndarray
+    done: np.ndarray
+    prev_q: np.ndarray | None
+    indices: np.ndarray
+    weights: np.ndarray
+
+
+def _layout(shape: tuple[int, int], with_prev_q: bool) -> dict[str, tuple[tuple[int, ...], type]]:
+    """Per-transition shape and dtype of every stored field."""
+    layout = {
+        "color": ((*shape, 3), np.uint8), "depth": (shape, np.float16),
+        "primitive": ((), np.int8), "row": ((), np.int16), "col": ((), np.int16),
+        "theta": ((), np.float32), "reward": ((), np.float32),
+        "next_color": ((*shape, 3), np.uint8), "next_depth": (shape, np.float16), "done": ((), np.bool_),
+    }
+    if with_prev_q:
+        layout["prev_q"] = (shape, np.float16)
+    return layout
+
+
+class RankBasedReplay:
+    """A ring buffer of ``capacity`` transitions of ``shape`` heightmaps with rank-based priorities."""
+
+    def __init__(self, capacity: int, *, shape: tuple[int, int] = (INPUT_SIZE, INPUT_SIZE), with_prev_q: bool = False,
+                 alpha: float = DEFAULT_ALPHA, beta: float = DEFAULT_BETA):
+        if not (isinstance(capacity, int) and capacity >= 1):
+            raise ValueError(f"capacity must be a positive int, got {capacity!r}")
+        if alpha < 0 or beta < 0:
+            raise ValueError(f"alpha and beta must be >= 0, got alpha={alpha}, beta={beta}")
+        self.capacity, self.shape, self.with_prev_q = capacity, tuple(shape), with_prev_q
+        self.alpha, self.beta = alpha, beta
+        self._layout = _layout(self.shape, with_prev_q)
+        self._data = {name: np.zeros((capacity, *s), dtype) for name, (s, dtype) in self._layout.items()}
+        self._priority = np.zeros(capacity, np.float64)
+        self._max_priority = 1.0
+        self._position = 0
+        self._size = 0
+
+    def __len__(self) -> int:
+        return self._size
+
+    @property
+    def nbytes(self) -> int:
+        """Bytes of all preallocated storage (capacity × :attr:`bytes_per_transition`)."""
+        return sum(a.nbytes for a in self._data.values()) + self._priority.nbytes
+
+    @property
+    def bytes_per_transition(self) -> int:
+        """Bytes one transition occupies, its priority included."""
+        return self.nbytes // self.capacity
+
+    def add(self, transition: Transition) -> int:
+        """Store ``transition`` (overwriting the oldest when full) at the largest priority so far; return its index."""
+        values = {f.name: getattr(transition, f.name) for f in fields(Transition)}
+        if (values["prev_q"] is None) == self.with_prev_q:
+            raise ValueError(f"this buffer has with_prev_q={self.with_prev_q}, but the transition "
+                             f"{'lacks' if self.with_prev_q else 'has'} prev_q")
+        if transition.primitive not in PRIMITIVES:
+            raise ValueError(f"unknown primitive {transition.primitive!r}; expected one of {PRIMITIVES}")
+        values["primitive"] = PRIMITIVES.index(transition.primitive)
+        if not (0 <= transition.row < self.shape[0] and 0 <= transition.col < self.shape[1]):
+            raise ValueError(f"action pixel ({transition.row}, {transition.col}) lies outside the {self.shape} heightmap")
+        checked = {}
+        for name, (shape, dtype) in self._layout.items():  # check everything before overwriting a slot
+            value = np.asarray(values[name])
+            if value.shape != shape:
+                raise ValueError(f"{name}: expected shape {shape}, got {value.shape}")
+            if dtype == np.uint8 and value.dtype != np.uint8:
+                raise ValueError(f"{name}: expected dtype uint8, got {value.dtype}")
+            if dtype == np.float16 and not (np.issubdtype(value.dtype, np.floating) and np.isfinite(value).all()):
+                raise ValueError(f"{name}: expected finite floats, got dtype {value.dtype} (or non-finite values)")
+            checked[name] = value
+        i = self._position
+        for name, value in checked.items():
+            self._data[name][i] = value
+        self._priority[i] = self._max_priority
+        self._position = (i + 1) % self.capacity
+        self._size = min(self._size + 1, self.capacity)
+        return i
+
+    def _rank_distribution(self) -> np.ndarray:
+        """P(rank) for ranks 1..N of the N stored items."""
+        p = np.arange(1, self._size + 1, dtype=np.float64) ** -self.alpha
+        return p / p.sum()
+
+    def sample(self, batch_size: int, rng: np.random.Generator, *, beta: float | None = None) -> Batch:
+        """Draw ``batch_size`` transitions by stratified rank-based sampling, with importance weights
+        for ``beta`` (the buffer's β when None; anneal it towards 1 from the caller)."""
+        if self._size == 0:
+            raise ValueError("cannot sample from an empty replay buffer")
+        if batch_size < 1:
+            raise ValueError(f"batch_size must be >= 1, got {batch_size}")
+        beta = self.beta if beta is None else beta
+        order = np.argsort(-self._priority[: self._size], kind="stable")
+        probability = self._rank_distribution()
+        cdf = np.cumsum(probability)
+        u = (np.arange(batch_size) + rng.random(batch_size)) / batch_size * cdf[-1]
+        ranks = np.minimum(np.searchsorted(cdf, u, side="right"), self._size - 1)
+        indices = order[ranks]
+        weights = (self._size * probability[ranks]) ** -beta / (self._size * probability[-1]) ** -beta
+        arrays = {name: a[indices] for name, a in self._data.items()}
+        arrays.setdefault("prev_q", None)
+        return Batch(**arrays, indices=indices.astype(np.int64), weights=weights.astype(np.float32))
+
+    def update_priorities(self, indices: np.ndarray, td_errors: np.ndarray) -> None:
+        """Set the priorities of sampled items to |TD error|."""
+        indices, td_errors = np.asarray(indices), np.asarray(td_errors, dtype=np.float64)
+        if indices.shape != td_errors.shape or indices.ndim != 1:
+            raise ValueError(f"indices and td_errors must be 1-D of one length, got {indices.shape} and {td_errors.shape}")
+        if indices.size and (indices.min() < 0 or indices.max() >= self._size):
+            raise ValueError(f"indices must lie in [0, {self._size}), got range [{indices.min()}, {indices.max()}]")
+        if not np.isfinite(td_errors).all():
+            raise ValueError("td_errors must be finite")
+        self._priority[indices] = np.abs(td_errors)
+        if td_errors.size:
+            self._max_priority = max(self._max_priority, float(np.abs(td_errors).max()))
+
+    def state_dict(self) -> dict[str, np.ndarray]:
+        """The buffer as numpy arrays only (the filled part of storage plus counters and settings)."""
+        state = {f"data/{name}": a[: self._size] for name, a in self._data.items()}
+        state.update(
+            priority=self._priority[: self._size], max_priority=np.float64(self._max_priority),
+            position=np.int64(self._position), size=np.int64(self._size), capacity=np.int64(self.capacity),
+            shape=np.array(self.shape, np.int64), with_prev_q=np.bool_(self.with_prev_q),
+            alpha=np.float64(self.alpha), beta=np.float64(self.beta),
+        )
+        return state
+
+    def load_state_dict(self, state) -> None:
+        """Restore a :meth:`state_dict` of a buffer with the same capacity, shape and prev_q setting."""
+        mine = (self.capacity, self.shape, self.with_prev_q)
+        theirs = (int(state["capacity"]), tuple(int(v) for v in state["shape"]), bool(state["with_prev_q"]))
+        if mine != theirs:
+            raise ValueError(f"state is of a buffer with (capacity, shape, with_prev_q) = {theirs}, this one is {mine}")
+        size = int(state["size"])
+        for name, array in self._data.items():
+            stored = state[f"data/{name}"]
+            if stored.shape != (size, *array.shape[1:]) or stored.dtype != array.dtype:
+                expected = (size, *array.shape[1:])
+                raise ValueError(f"data/{name}: expected {array.dtype} {expected}, got {stored.dtype} {stored.shape}")
+            array[:size] = stored
+        self._priority[:size] = state["priority"]
+        self._max_priority, self._position, self._size = float(state["max_priority"]), int(state["position"]), size
+        self.alpha, self.beta = float(state["alpha"]), float(state["beta"])
+
+    def save(self, path: str | os.PathLike) -> Path:
+        """Write :meth:`state_dict` to ``path`` as an uncompressed ``.npz`` (no pickle) and return the path."""
+        path = Path(path)
+        with open(path, "wb") as f:
+            np.savez(f, **self.state_dict())
+        return path
+
+    @classmethod
+    def load(cls, path: str | os.PathLike) -> RankBasedReplay:
+        """A buffer rebuilt from a file written by :meth:`save` (read with ``allow_pickle=False``)."""
+        with np.load(path, allow_pickle=False) as state:
+            state = dict(state)
+        buffer = cls(int(state["capacity"]), shape=tuple(int(v) for v in state["shape"]),
+                     with_prev_q=bool(state["with_prev_q"]), alpha=float(state["alpha"]), beta=float(state["beta"]))
+        buffer.load_state_dict(state)
+        return buffer

@@ -1,0 +1,19 @@
+"""gymnasium's own API checker, run unmodified on a real ClutterRemoval diagram (two blocks).
+
+Made through the registry so that check_env also renders and closes fresh copies from the spec.
+"""
+
+import os
+
+os.environ.setdefault("DRAKE_ALLOW_NETWORK", "none")
+
+import gymnasium
+from gymnasium.utils.env_checker import check_env
+
+import drake_manip.envs  # noqa: F401  (registers the environments)
+
+
+def test_clutter_removal_passes_gymnasium_check_env():
+    env = gymnasium.make("drake_manip/ClutterRemoval-v0", num_objects=2)
+    check_env(env.unwrapped)
+    env.close()

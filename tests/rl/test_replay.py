@@ -1,0 +1,134 @@
+"""Tests of the rank-based prioritized replay (REFERENCE §6): sampling, weights, storage, state."""
+
+import numpy as np
+import pytest
+
+from drake_manip.rl.replay import RankBasedReplay, Transition
+
+SHAPE = (8, 8)
+
+
+def _transition(i: int, shape=SHAPE, prev_q: bool = False) -> Transition:
+    """A transition whose contents encode ``i`` (so stored items can be told apart)."""
+    color = np.full((*shape, 3), i % 256, np.uint8)
+    depth = np.full(shape, 0.001 * i, np.float32)
+    return Transition(color, depth, ("push", "pick", "place")[i % 3], i % shape[0], (2 * i) % shape[1], 0.1 * i,
+                      float(i % 2), color, depth + 0.01, i % 5 == 0, np.full(shape, 0.5, np.float32) if prev_q else None)
+
+
+def test_bytes_per_transition_of_224_heightmaps():
+    plain, pac = RankBasedReplay(2), RankBasedReplay(2, with_prev_q=True)
+    maps = 2 * (224 * 224 * 3 + 224 * 224 * 2)  # colour uint8 + depth float16, before and after
+    scalars = 1 + 2 + 2 + 4 + 4 + 1 + 8  # primitive, row, col, theta, reward, done, priority
+    assert plain.bytes_per_transition == maps + scalars == 501_782
+    assert pac.bytes_per_transition == maps + scalars + 224 * 224 * 2 == 602_134
+    assert plain.nbytes == 2 * 501_782
+
+
+def test_add_and_sample_return_what_was_stored():
+    buffer = RankBasedReplay(10, shape=SHAPE)
+    for i in range(4):
+        assert buffer.add(_transition(i)) == i
+    batch = buffer.sample(16, np.random.default_rng(0))
+    for k, i in enumerate(batch.indices):
+        t = _transition(int(i))
+        assert batch.color[k, 0, 0, 0] == t.color[0, 0, 0] and batch.color.dtype == np.uint8
+        assert batch.depth.dtype == np.float16 and batch.depth[k, 0, 0] == pytest.approx(t.depth[0, 0], abs=1e-4)
+        assert (batch.primitive[k], batch.row[k], batch.col[k]) == (("push", "pick", "place").index(t.primitive), t.row, t.col)
+        assert batch.theta[k] == pytest.approx(t.theta) and batch.reward[k] == t.reward and batch.done[k] == t.done
+    assert batch.prev_q is None and set(batch.indices) <= {0, 1, 2, 3}
+
+
+def test_float16_depth_is_finer_than_a_quarter_millimetre():
+    heights = np.linspace(0.0, 0.4, 64, dtype=np.float32).reshape(SHAPE)
+    buffer = RankBasedReplay(1, shape=SHAPE)
+    t = _transition(0)
+    t.depth = heights
+    buffer.add(t)
+    stored = buffer.sample(1, np.random.default_rng(0)).depth[0].astype(np.float32)
+    assert np.abs(stored - heights).max() < 2.5e-4
+
+
+def test_ring_buffer_overwrites_the_oldest():
+    buffer = RankBasedReplay(3, shape=SHAPE)
+    for i in range(5):
+        buffer.add(_transition(i))
+    assert len(buffer) == 3
+    colors = {int(c) for c in buffer.sample(30, np.random.default_rng(1)).color[:, 0, 0, 0]}
+    assert colors == {2, 3, 4}
+
+
+def test_rank_based_sampling_follows_the_rank_distribution():
+    n, alpha = 20, 0.7
+    buffer = RankBasedReplay(n, shape=SHAPE, alpha=alpha)
+    for i in range(n):
+        buffer.add(_transition(i))
+    buffer.update_priorities(np.arange(n), np.linspace(0.05, 1.0, n))  # item n−1 has rank 1
+    rng = np.random.default_rng(42)
+    counts = np.bincount(np.concatenate([buffer.sample(8, rng).indices for _ in range(2000)]), minlength=n)
+    frequency = counts[::-1] / counts.sum()  # by rank
+    expected = np.arange(1, n + 1) ** -alpha
+    expected /= expected.sum()
+    assert counts[n - 1] > 3 * counts[0]  # the largest |TD error| is drawn far more often than the smallest
+    assert np.abs(frequency - expected).max() < 0.01
+    assert np.all(np.diff(frequency[:5]) < 0)
+
+
+def test_importance_weights_are_normalised_by_the_largest():
+    n, alpha, beta = 10, 0.7, 0.5
+    buffer = RankBasedReplay(n, shape=SHAPE, alpha=alpha, beta=beta)
+    for i in range(n):
+        buffer.add(_transition(i))
+    buffer.update_priorities(np.arange(n), np.arange(1, n + 1, dtype=float))
+    batch = buffer.sample(n, np.random.default_rng(3))
+    p = np.arange(1, n + 1) ** -alpha
+    p /= p.sum()
+    rank = n - batch.indices  # priority i + 1 → rank n − i
+    expected = (n * p[rank - 1]) ** -beta / (n * p[-1]) ** -beta
+    assert batch.weights == pytest.approx(expected, rel=1e-5)
+    assert batch.weights.max() <= 1.0 and batch.weights.min() > 0
+    assert buffer.sample(n, np.random.default_rng(3), beta=0.0).weights == pytest.approx(np.ones(n))
+
+
+def test_new_items_get_the_largest_priority_so_far():
+    buffer = RankBasedReplay(4, shape=SHAPE)
+    buffer.add(_transition(0))
+    buffer.add(_transition(1))
+    buffer.update_priorities(np.array([0, 1]), np.array([-3.0, 0.5]))  # priority is |TD error|
+    buffer.add(_transition(2))
+    assert buffer.state_dict()["priority"].tolist() == [3.0, 0.5, 3.0]
+
+
+def test_state_round_trips_through_npz_without_pickle(tmp_path):
+    buffer = RankBasedReplay(6, shape=SHAPE, with_prev_q=True)
+    for i in range(8):
+        buffer.add(_transition(i, prev_q=True))
+    buffer.update_priorities(np.array([1, 4]), np.array([5.0, 0.01]))
+    path = buffer.save(tmp_path / "replay.npz")
+    with np.load(path, allow_pickle=False) as stored:
+        assert all(stored[key].dtype != object for key in stored.files)
+    loaded = RankBasedReplay.load(path)
+    a, b = buffer.sample(5, np.random.default_rng(9)), loaded.sample(5, np.random.default_rng(9))
+    names = ("color", "depth", "primitive", "row", "col", "theta", "reward", "next_depth", "done", "prev_q", "indices", "weights")
+    for name in names:
+        assert np.array_equal(getattr(a, name), getattr(b, name)), name
+    assert buffer.add(_transition(9, prev_q=True)) == loaded.add(_transition(9, prev_q=True)) == 2
+    with pytest.raises(ValueError, match=r"\(capacity, shape, with_prev_q\)"):
+        RankBasedReplay(7, shape=SHAPE, with_prev_q=True).load_state_dict(buffer.state_dict())
+
+
+def test_bad_transitions_name_expected_and_got():
+    buffer = RankBasedReplay(2, shape=SHAPE)
+    t = _transition(1)
+    t.color = t.color.astype(np.float32)
+    with pytest.raises(ValueError, match="color: expected dtype uint8, got float32"):
+        buffer.add(t)
+    t = _transition(1)
+    t.next_depth = np.zeros((8, 9), np.float32)
+    with pytest.raises(ValueError, match=r"next_depth: expected shape \(8, 8\), got \(8, 9\)"):
+        buffer.add(t)
+    with pytest.raises(ValueError, match="lacks prev_q"):
+        RankBasedReplay(2, shape=SHAPE, with_prev_q=True).add(_transition(1))
+    with pytest.raises(ValueError, match="empty"):
+        buffer.sample(1, np.random.default_rng(0))
+    assert len(buffer) == 0
