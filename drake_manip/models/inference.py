@@ -1,0 +1,242 @@
+"""Grasp detection with a GR-ConvNet on raw RGB-D images, independent of Drake.
+
+Pipeline: square crop -> depth inpainting -> resize to 224 -> normalisation -> network ->
+smoothing -> grasps in the original image's pixels. Input channels are stacked depth first, then
+R, G, B (as GR-ConvNet's public code); a 1-channel model takes depth only, a 3-channel one RGB only.
+Training data must go through :func:`inpaint_depth`, :func:`normalise_depth` and
+:func:`normalise_rgb` so that the network sees the same statistics.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import cv2
+import numpy as np
+import torch
+from skimage.feature import peak_local_max
+
+from drake_manip.grasp import WIDTH_SCALE, ImageGrasp, wrap_angle
+from drake_manip.models.grconvnet import INPUT_SIZE, GRConvNet
+
+#: Gaussian σ (pixels of the network grid) applied to Q and the angle (via cos 2Θ, sin 2Θ), and to W.
+SIGMA_Q_ANGLE = 2.0
+SIGMA_WIDTH = 1.0
+#: A crop (top, left, size) in original pixels, or None for the largest centred square.
+Crop = tuple[int, int, int] | None
+
+
+def inpaint_depth(depth: np.ndarray, max_invalid_fraction: float = 0.5) -> np.ndarray:
+    """Depth (metres, float32) with NaN, infinite and non-positive pixels filled by cv2.inpaint;
+    a float32 image without holes is returned as is (no copy).
+
+    Raises ValueError when more than ``max_invalid_fraction`` of the pixels are invalid: there is
+    then too little depth to trust a grasp.
+    """
+    invalid = ~np.isfinite(depth) | (depth <= 0)
+    fraction = float(invalid.mean())
+    if fraction > max_invalid_fraction:
+        raise ValueError(
+            f"{fraction:.0%} of the depth crop is invalid (NaN, inf or <= 0); "
+            f"at most {max_invalid_fraction:.0%} can be inpainted"
+        )
+    if fraction == 0:
+        return depth.astype(np.float32, copy=False)
+    depth = depth.astype(np.float32)  # a copy: the caller's image is left untouched
+    depth[invalid] = 0.0
+    return cv2.inpaint(depth, invalid.astype(np.uint8), 3, cv2.INPAINT_NS)
+
+
+def normalise_depth(depth: np.ndarray) -> np.ndarray:
+    """Zero-mean depth clipped to ±1 m (GR-ConvNet's public normalisation)."""
+    return np.clip(depth - depth.mean(), -1.0, 1.0)
+
+
+def normalise_rgb(rgb: np.ndarray) -> np.ndarray:
+    """uint8 RGB H×W×3 -> float32 in [0, 1] minus its mean over all pixels and channels."""
+    rgb = rgb.astype(np.float32)
+    rgb *= 1.0 / 255.0
+    rgb -= rgb.mean()
+    return rgb
+
+
+def _describe(image) -> str:
+    """'dtype array of shape (...)' or the type name, for error messages."""
+    return f"{image.dtype} array of shape {image.shape}" if isinstance(image, np.ndarray) else type(image).__name__
+
+
+def _resize(image: np.ndarray, size: int) -> np.ndarray:
+    """Square image resized to size × size (area averaging when shrinking); unchanged if already so."""
+    if image.shape[0] == size:
+        return image
+    interpolation = cv2.INTER_AREA if image.shape[0] > size else cv2.INTER_LINEAR
+    return cv2.resize(image, (size, size), interpolation=interpolation)
+
+
+@dataclass(frozen=True)
+class CropWindow:
+    """Square crop ``[top, top + size) × [left, left + size)`` of the original image, resized to 224."""
+
+    top: int
+    left: int
+    size: int
+
+    @property
+    def scale(self) -> float:
+        """Original pixels per network pixel."""
+        return self.size / INPUT_SIZE
+
+    def to_image(self, row: float, col: float) -> tuple[float, float]:
+        """(u, v) in the original image of the network pixel (row, col); pixel centres are integers."""
+        return self.left + (col + 0.5) * self.scale - 0.5, self.top + (row + 0.5) * self.scale - 0.5
+
+
+@dataclass(frozen=True, eq=False)
+class GraspPrediction:
+    """Smoothed network maps on the 224×224 grid of one crop, and the grasps read from them.
+
+    ``q`` is the quality, ``angle`` Θ in [-π/2, π/2), ``width`` the opening in network pixels,
+    ``depth`` the inpainted depth of the crop at original resolution (None without depth input).
+    """
+
+    q: np.ndarray
+    angle: np.ndarray
+    width: np.ndarray
+    depth: np.ndarray | None
+    crop: CropWindow
+
+    def _grasp_at(self, row: int, col: int) -> ImageGrasp:
+        u, v = self.crop.to_image(row, col)
+        depth = None
+        if self.depth is not None:
+            r = min(max(round(v) - self.crop.top, 0), self.crop.size - 1)
+            c = min(max(round(u) - self.crop.left, 0), self.crop.size - 1)
+            depth = float(self.depth[r, c])
+        return ImageGrasp(
+            u=u,
+            v=v,
+            depth=depth,
+            angle=float(self.angle[row, col]),
+            width=float(max(self.width[row, col], 0.0) * self.crop.scale),
+            quality=float(self.q[row, col]),
+        )
+
+    def best_grasp(self) -> ImageGrasp:
+        """The grasp at the maximum of Q."""
+        row, col = np.unravel_index(np.argmax(self.q), self.q.shape)
+        return self._grasp_at(int(row), int(col))
+
+    def grasps(self, max_grasps: int = 5, min_distance: int = 20, threshold_abs: float = 0.2) -> list[ImageGrasp]:
+        """Up to ``max_grasps`` grasps at local maxima of Q above ``threshold_abs``, at least
+        ``min_distance`` network pixels apart (and as far from the crop border), best first."""
+        peaks = peak_local_max(self.q, min_distance=min_distance, threshold_abs=threshold_abs, num_peaks=max_grasps)
+        return [self._grasp_at(int(row), int(col)) for row, col in peaks]
+
+
+class GraspDetector:
+    """Runs a GRConvNet on RGB-D images and returns grasps in original image pixels.
+
+    ``device`` None picks CUDA when available, else CPU; the model is moved there and put in eval
+    mode. ``width_scale`` must be the value the training labels used (see ``label_maps``).
+    """
+
+    def __init__(
+        self,
+        model: GRConvNet,
+        device: str | torch.device | None = None,
+        width_scale: float = WIDTH_SCALE,
+        max_invalid_fraction: float = 0.5,
+    ):
+        if model.in_channels not in (1, 3, 4):
+            raise ValueError(
+                f"GraspDetector supports models with 1 (depth), 3 (RGB) or 4 (RGB-D) inputs, got {model.in_channels}"
+            )
+        self.device = torch.device(device or ("cuda" if torch.cuda.is_available() else "cpu"))
+        self.model = model.to(self.device).eval()
+        self.width_scale = width_scale
+        self.max_invalid_fraction = max_invalid_fraction
+
+    @property
+    def uses_depth(self) -> bool:
+        return self.model.in_channels != 3
+
+    @property
+    def uses_rgb(self) -> bool:
+        return self.model.in_channels != 1
+
+    def _check_images(self, rgb: np.ndarray | None, depth: np.ndarray | None) -> tuple[int, int]:
+        """Validate the images the model needs and return their (height, width)."""
+        shape = None
+        if self.uses_rgb:
+            if not isinstance(rgb, np.ndarray) or rgb.ndim != 3 or rgb.shape[2] != 3 or rgb.dtype != np.uint8:
+                raise ValueError(f"rgb must be an H×W×3 uint8 array, got {_describe(rgb)}")
+            shape = rgb.shape[:2]
+        if self.uses_depth:
+            if not isinstance(depth, np.ndarray) or depth.ndim != 2 or not np.issubdtype(depth.dtype, np.floating):
+                raise ValueError(f"depth must be an H×W float array in metres, got {_describe(depth)}")
+            if shape is not None and depth.shape != shape:
+                raise ValueError(
+                    f"rgb is {shape[0]}×{shape[1]} but depth is {depth.shape[0]}×{depth.shape[1]}; they must match"
+                )
+            shape = depth.shape
+        return shape
+
+    @staticmethod
+    def _crop_window(shape: tuple[int, int], crop: Crop) -> CropWindow:
+        """The requested crop, validated; None is the largest centred square."""
+        height, width = shape
+        if crop is None:
+            size = min(height, width)
+            return CropWindow((height - size) // 2, (width - size) // 2, size)
+        top, left, size = (int(x) for x in crop)
+        if size < 1 or top < 0 or left < 0 or top + size > height or left + size > width:
+            raise ValueError(
+                f"crop (top={top}, left={left}, size={size}) does not fit in the {height}×{width} image"
+            )
+        return CropWindow(top, left, size)
+
+    def _prepare(self, rgb, depth, crop) -> tuple[torch.Tensor, CropWindow, np.ndarray | None]:
+        """Network input 1×C×224×224, the crop window and the inpainted depth crop."""
+        window = self._crop_window(self._check_images(rgb, depth), crop)
+        rows = slice(window.top, window.top + window.size)
+        cols = slice(window.left, window.left + window.size)
+        x = np.empty((self.model.in_channels, INPUT_SIZE, INPUT_SIZE), dtype=np.float32)
+        depth_crop = None
+        if self.uses_depth:
+            depth_crop = inpaint_depth(depth[rows, cols], self.max_invalid_fraction)
+            x[0] = normalise_depth(_resize(depth_crop, INPUT_SIZE))
+        if self.uses_rgb:
+            x[-3:] = normalise_rgb(_resize(rgb[rows, cols], INPUT_SIZE)).transpose(2, 0, 1)
+        return torch.from_numpy(x).unsqueeze(0).to(self.device), window, depth_crop
+
+    def preprocess(self, rgb: np.ndarray | None, depth: np.ndarray | None, crop: Crop = None) -> torch.Tensor:
+        """Network input (1×C×224×224 on the detector's device) for an RGB H×W×3 uint8 image and
+        a depth H×W float image in metres; ``crop`` is (top, left, size) in pixels."""
+        return self._prepare(rgb, depth, crop)[0]
+
+    def predict(self, rgb: np.ndarray | None, depth: np.ndarray | None, crop: Crop = None) -> GraspPrediction:
+        """Run the network and post-process its maps (Gaussian smoothing, angle decoding)."""
+        x, window, depth_crop = self._prepare(rgb, depth, crop)
+        with torch.inference_mode():
+            maps = torch.cat(self.model(x), dim=1)[0].float().cpu().numpy()
+        q, cos, sin = (cv2.GaussianBlur(m, (0, 0), SIGMA_Q_ANGLE) for m in maps[:3])
+        # Smoothing cos 2Θ and sin 2Θ rather than Θ avoids artefacts at the ±90° wrap.
+        angle = wrap_angle(0.5 * np.arctan2(sin, cos))
+        width = cv2.GaussianBlur(maps[3], (0, 0), SIGMA_WIDTH) * self.width_scale
+        return GraspPrediction(q=q, angle=angle, width=width, depth=depth_crop, crop=window)
+
+    def best_grasp(self, rgb: np.ndarray | None, depth: np.ndarray | None, crop: Crop = None) -> ImageGrasp:
+        """The single best grasp (argmax of Q) in original image pixels."""
+        return self.predict(rgb, depth, crop).best_grasp()
+
+    def grasps(
+        self,
+        rgb: np.ndarray | None,
+        depth: np.ndarray | None,
+        crop: Crop = None,
+        max_grasps: int = 5,
+        min_distance: int = 20,
+        threshold_abs: float = 0.2,
+    ) -> list[ImageGrasp]:
+        """Grasps at local maxima of Q (see :meth:`GraspPrediction.grasps`), best first."""
+        return self.predict(rgb, depth, crop).grasps(max_grasps, min_distance, threshold_abs)
