@@ -24,7 +24,7 @@ from drake_manip.evaluation.grasping import POLICIES, attempt_pick_and_place, ob
 from drake_manip.scenario import load_scenario  # noqa: E402
 from drake_manip.station import build_station  # noqa: E402
 
-DEFAULT_WEIGHTS = Path(__file__).resolve().parents[1] / "drake_manip/models/weights/grconvnet_v2_rgbd_drake.safetensors"
+DEFAULT_WEIGHTS = Path(__file__).resolve().parents[1] / "drake_manip/models/pretrained/grconvnet_v2_rgbd_drake.safetensors"
 
 
 def measure(policy: str, attempts: int, seed: int, weights: Path) -> dict:

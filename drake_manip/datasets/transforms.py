@@ -1,4 +1,4 @@
-"""Geometric augmentation of GraspSamples and preparation of network inputs.
+"""Geometric augmentation of GraspSamples (crop, zoom, rotation) with labels kept aligned.
 
 Every geometric operation is one 2x3 affine matrix from source pixel coordinates (x, y) to output
 pixel coordinates, pixel centres at integers (OpenCV's convention). The same matrix warps the
@@ -19,7 +19,6 @@ import numpy as np
 
 from drake_manip.datasets.base import GraspSample
 
-CHANNELS = ("rgbd", "depth", "rgb")
 ZOOM_RANGE = (0.5, 1.0)
 
 
@@ -100,47 +99,3 @@ def random_augment(
     factor = rng.uniform(*zoom_range)
     angle = rng.uniform(-max_angle, max_angle)
     return affine_warp(sample, augment_matrix(centre, size, angle, factor), (size, size))
-
-
-def network_input_matrix(shape: tuple[int, int], size: int) -> np.ndarray:
-    """Matrix from an image of (height, width) to the network frame of :func:`to_network_input`:
-    the central square of side min(height, width), resized to ``size``."""
-    x0, y0, side = _central_square(shape)
-    scale = size / side
-    return np.array([[scale, 0, scale * (0.5 - x0) - 0.5], [0, scale, scale * (0.5 - y0) - 0.5]])
-
-
-def to_network_input(
-    sample: GraspSample, size: int = 224, channels: str = "rgbd"
-) -> tuple[np.ndarray, np.ndarray]:
-    """Float32 CHW input of ``size`` x ``size`` and the rectangles in that frame.
-
-    The image's central square is resized to ``size`` (area averaging for RGB when shrinking,
-    nearest neighbour for depth); :func:`network_input_matrix` gives the mapping. Depth has its
-    mean over valid pixels subtracted and NaN set to 0; RGB is scaled to [0, 1] and its mean
-    subtracted. Channel order: "rgbd" -> R, G, B, D; "rgb" -> R, G, B; "depth" -> D.
-    """
-    if channels not in CHANNELS:
-        raise ValueError(f"channels must be one of {CHANNELS}, got {channels!r}")
-    x0, y0, side = _central_square(sample.shape)
-    window = np.s_[y0:y0 + side, x0:x0 + side]
-    planes = []
-    if channels in ("rgbd", "rgb"):
-        shrink = cv2.INTER_AREA if size < side else cv2.INTER_LINEAR
-        rgb = cv2.resize(sample.rgb[window], (size, size), interpolation=shrink).astype(np.float32) / 255.0
-        planes += list((rgb - rgb.mean()).transpose(2, 0, 1))
-    if channels in ("rgbd", "depth"):
-        depth = cv2.resize(sample.depth[window], (size, size), interpolation=cv2.INTER_NEAREST_EXACT)
-        valid = np.isfinite(depth)
-        if valid.any():
-            depth = depth - depth[valid].mean()
-        planes.append(np.where(valid, depth, 0.0))
-    rectangles = transform_points(sample.rectangles, network_input_matrix(sample.shape, size))
-    return np.stack(planes).astype(np.float32), rectangles
-
-
-def _central_square(shape: tuple[int, int]) -> tuple[int, int, int]:
-    """Top-left x, y and side of the largest centred square of an image of (height, width)."""
-    height, width = shape
-    side = min(height, width)
-    return (width - side) // 2, (height - side) // 2, side

@@ -3,8 +3,9 @@
 Pipeline: square crop -> depth inpainting -> resize to 224 -> normalisation -> network ->
 smoothing -> grasps in the original image's pixels. Input channels are stacked depth first, then
 R, G, B (as GR-ConvNet's public code); a 1-channel model takes depth only, a 3-channel one RGB only.
-Training data must go through :func:`inpaint_depth`, :func:`normalise_depth` and
-:func:`normalise_rgb` so that the network sees the same statistics.
+Training code shares the same steps: :func:`inpaint_depth`, :func:`encode_input` (normalisation and
+channel order) and :func:`decode_maps` (smoothing and angle decoding), so that the network sees the
+same statistics in training and at run time.
 """
 
 from __future__ import annotations
@@ -63,6 +64,63 @@ def normalise_rgb(rgb: np.ndarray) -> np.ndarray:
 def _describe(image) -> str:
     """'dtype array of shape (...)' or the type name, for error messages."""
     return f"{image.dtype} array of shape {image.shape}" if isinstance(image, np.ndarray) else type(image).__name__
+
+
+def _channels(in_channels: int) -> tuple[bool, bool]:
+    """(uses RGB, uses depth) for a model with ``in_channels`` inputs."""
+    if in_channels not in (1, 3, 4):
+        raise ValueError(f"supported inputs are 1 (depth), 3 (RGB) or 4 (RGB-D) channels, got {in_channels}")
+    return in_channels != 1, in_channels != 3
+
+
+def _check_images(rgb: np.ndarray | None, depth: np.ndarray | None, in_channels: int) -> tuple[int, int]:
+    """Validate the images a model with ``in_channels`` inputs needs and return their (height, width)."""
+    uses_rgb, uses_depth = _channels(in_channels)
+    shape = None
+    if uses_rgb:
+        if not isinstance(rgb, np.ndarray) or rgb.ndim != 3 or rgb.shape[2] != 3 or rgb.dtype != np.uint8:
+            raise ValueError(f"rgb must be an H×W×3 uint8 array, got {_describe(rgb)}")
+        shape = rgb.shape[:2]
+    if uses_depth:
+        if not isinstance(depth, np.ndarray) or depth.ndim != 2 or not np.issubdtype(depth.dtype, np.floating):
+            raise ValueError(f"depth must be an H×W float array in metres, got {_describe(depth)}")
+        if shape is not None and depth.shape != shape:
+            raise ValueError(
+                f"rgb is {shape[0]}×{shape[1]} but depth is {depth.shape[0]}×{depth.shape[1]}; they must match"
+            )
+        shape = depth.shape
+    return shape
+
+
+def encode_input(rgb: np.ndarray | None, depth: np.ndarray | None, in_channels: int) -> np.ndarray:
+    """Network input C×H×W float32 from images already at network size: normalised depth first,
+    then normalised R, G, B (a 1-channel model takes depth only, a 3-channel one RGB only).
+
+    ``depth`` (metres) must be hole-free: run :func:`inpaint_depth` first.
+    """
+    height, width = _check_images(rgb, depth, in_channels)
+    uses_rgb, uses_depth = _channels(in_channels)
+    x = np.empty((in_channels, height, width), dtype=np.float32)
+    if uses_depth:
+        if not np.all(np.isfinite(depth)):
+            raise ValueError("depth has NaN or infinite pixels; fill them with inpaint_depth first")
+        x[0] = normalise_depth(depth)
+    if uses_rgb:
+        x[-3:] = normalise_rgb(rgb).transpose(2, 0, 1)
+    return x
+
+
+def decode_maps(maps: np.ndarray, width_scale: float = WIDTH_SCALE) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(q, angle, width) from raw network maps 4×H×W (Q, cos 2Θ, sin 2Θ, W): Q and the angle
+    smoothed with σ = 2 px, W with σ = 1 px; angle in [-π/2, π/2), width in pixels."""
+    maps = np.asarray(maps, dtype=np.float32)
+    if maps.ndim != 3 or maps.shape[0] != 4:
+        raise ValueError(f"expected raw network maps 4×H×W (Q, cos, sin, width), got shape {maps.shape}")
+    q, cos, sin = (cv2.GaussianBlur(m, (0, 0), SIGMA_Q_ANGLE) for m in maps[:3])
+    # Smoothing cos 2Θ and sin 2Θ rather than Θ avoids artefacts at the ±90° wrap.
+    angle = wrap_angle(0.5 * np.arctan2(sin, cos))
+    width = cv2.GaussianBlur(maps[3], (0, 0), SIGMA_WIDTH) * width_scale
+    return q, angle, width
 
 
 def _resize(image: np.ndarray, size: int) -> np.ndarray:
@@ -147,39 +205,11 @@ class GraspDetector:
         width_scale: float = WIDTH_SCALE,
         max_invalid_fraction: float = 0.5,
     ):
-        if model.in_channels not in (1, 3, 4):
-            raise ValueError(
-                f"GraspDetector supports models with 1 (depth), 3 (RGB) or 4 (RGB-D) inputs, got {model.in_channels}"
-            )
+        _channels(model.in_channels)
         self.device = torch.device(device or ("cuda" if torch.cuda.is_available() else "cpu"))
         self.model = model.to(self.device).eval()
         self.width_scale = width_scale
         self.max_invalid_fraction = max_invalid_fraction
-
-    @property
-    def uses_depth(self) -> bool:
-        return self.model.in_channels != 3
-
-    @property
-    def uses_rgb(self) -> bool:
-        return self.model.in_channels != 1
-
-    def _check_images(self, rgb: np.ndarray | None, depth: np.ndarray | None) -> tuple[int, int]:
-        """Validate the images the model needs and return their (height, width)."""
-        shape = None
-        if self.uses_rgb:
-            if not isinstance(rgb, np.ndarray) or rgb.ndim != 3 or rgb.shape[2] != 3 or rgb.dtype != np.uint8:
-                raise ValueError(f"rgb must be an H×W×3 uint8 array, got {_describe(rgb)}")
-            shape = rgb.shape[:2]
-        if self.uses_depth:
-            if not isinstance(depth, np.ndarray) or depth.ndim != 2 or not np.issubdtype(depth.dtype, np.floating):
-                raise ValueError(f"depth must be an H×W float array in metres, got {_describe(depth)}")
-            if shape is not None and depth.shape != shape:
-                raise ValueError(
-                    f"rgb is {shape[0]}×{shape[1]} but depth is {depth.shape[0]}×{depth.shape[1]}; they must match"
-                )
-            shape = depth.shape
-        return shape
 
     @staticmethod
     def _crop_window(shape: tuple[int, int], crop: Crop) -> CropWindow:
@@ -197,16 +227,17 @@ class GraspDetector:
 
     def _prepare(self, rgb, depth, crop) -> tuple[torch.Tensor, CropWindow, np.ndarray | None]:
         """Network input 1×C×224×224, the crop window and the inpainted depth crop."""
-        window = self._crop_window(self._check_images(rgb, depth), crop)
+        in_channels = self.model.in_channels
+        window = self._crop_window(_check_images(rgb, depth, in_channels), crop)
+        uses_rgb, uses_depth = _channels(in_channels)
         rows = slice(window.top, window.top + window.size)
         cols = slice(window.left, window.left + window.size)
-        x = np.empty((self.model.in_channels, INPUT_SIZE, INPUT_SIZE), dtype=np.float32)
-        depth_crop = None
-        if self.uses_depth:
-            depth_crop = inpaint_depth(depth[rows, cols], self.max_invalid_fraction)
-            x[0] = normalise_depth(_resize(depth_crop, INPUT_SIZE))
-        if self.uses_rgb:
-            x[-3:] = normalise_rgb(_resize(rgb[rows, cols], INPUT_SIZE)).transpose(2, 0, 1)
+        depth_crop = inpaint_depth(depth[rows, cols], self.max_invalid_fraction) if uses_depth else None
+        x = encode_input(
+            _resize(rgb[rows, cols], INPUT_SIZE) if uses_rgb else None,
+            _resize(depth_crop, INPUT_SIZE) if uses_depth else None,
+            in_channels,
+        )
         return torch.from_numpy(x).unsqueeze(0).to(self.device), window, depth_crop
 
     def preprocess(self, rgb: np.ndarray | None, depth: np.ndarray | None, crop: Crop = None) -> torch.Tensor:
@@ -219,10 +250,7 @@ class GraspDetector:
         x, window, depth_crop = self._prepare(rgb, depth, crop)
         with torch.inference_mode():
             maps = torch.cat(self.model(x), dim=1)[0].float().cpu().numpy()
-        q, cos, sin = (cv2.GaussianBlur(m, (0, 0), SIGMA_Q_ANGLE) for m in maps[:3])
-        # Smoothing cos 2Θ and sin 2Θ rather than Θ avoids artefacts at the ±90° wrap.
-        angle = wrap_angle(0.5 * np.arctan2(sin, cos))
-        width = cv2.GaussianBlur(maps[3], (0, 0), SIGMA_WIDTH) * self.width_scale
+        q, angle, width = decode_maps(maps, self.width_scale)
         return GraspPrediction(q=q, angle=angle, width=width, depth=depth_crop, crop=window)
 
     def best_grasp(self, rgb: np.ndarray | None, depth: np.ndarray | None, crop: Crop = None) -> ImageGrasp:

@@ -8,10 +8,8 @@ from drake_manip.datasets.transforms import (
     affine_warp,
     augment_matrix,
     crop,
-    network_input_matrix,
     random_augment,
     rotate,
-    to_network_input,
     transform_points,
     zoom,
 )
@@ -87,29 +85,3 @@ def test_random_augment_is_reproducible_and_in_range():
         out = random_augment(sample, np.random.default_rng(seed), size=32)
         scale = np.linalg.norm(out.rectangles[0, 1] - out.rectangles[0, 0]) / 30.0
         assert 1.0 <= scale <= 2.0 + 1e-9  # zoom factor in [0.5, 1]
-
-
-@pytest.mark.parametrize("channels, count", [("rgbd", 4), ("rgb", 3), ("depth", 1)])
-def test_network_input_shapes_and_normalisation(channels, count):
-    sample = make_sample(48, 64)  # central square: columns 8..55
-    x, rectangles = to_network_input(sample, size=24, channels=channels)
-    assert x.shape == (count, 24, 24) and x.dtype == np.float32
-    assert np.isfinite(x).all()
-    if channels != "rgb":
-        depth = x[-1]
-        assert abs(depth.mean()) < 0.05 and abs(depth[np.nonzero(depth)].mean()) < 0.05
-    if channels != "depth":
-        assert abs(x[:3].mean()) < 1e-5 and x[:3].max() <= 1.0
-    # 48 px -> 24 px: x' = (x - 8 + 0.5) / 2 - 0.5
-    np.testing.assert_allclose(rectangles, (RECT - (8, 0) + 0.5) / 2 - 0.5)
-    np.testing.assert_allclose(transform_points(RECT, network_input_matrix((48, 64), 24)), rectangles)
-
-
-def test_network_input_depth_values_and_bad_channels():
-    sample = make_sample(8, 8)
-    x, _ = to_network_input(sample, size=8, channels="depth")
-    valid = np.isfinite(sample.depth)
-    np.testing.assert_allclose(x[0][valid], (sample.depth - np.nanmean(sample.depth))[valid], atol=1e-6)
-    assert x[0, 0, 0] == 0.0  # the NaN pixel
-    with pytest.raises(ValueError, match="channels"):
-        to_network_input(sample, channels="rgbdd")

@@ -11,6 +11,8 @@ from drake_manip.models.inference import (
     CropWindow,
     GraspDetector,
     GraspPrediction,
+    decode_maps,
+    encode_input,
     inpaint_depth,
     normalise_depth,
     normalise_rgb,
@@ -75,6 +77,35 @@ def test_normalisation_is_zero_mean_and_clipped():
     assert normalise_rgb(rgb).dtype == np.float32
     assert abs(normalise_rgb(rgb).mean()) < 1e-6
     np.testing.assert_allclose(normalise_rgb(rgb), rgb / 255.0 - (rgb / 255.0).mean(), atol=1e-6)
+
+
+def test_encode_input_channel_order_and_hole_check():
+    rgb = np.zeros((4, 6, 3), np.uint8)
+    rgb[..., 0] = 255
+    depth = np.linspace(0.5, 0.9, 24, dtype=np.float32).reshape(4, 6)
+    x = encode_input(rgb, depth, 4)
+    assert x.shape == (4, 4, 6) and x.dtype == np.float32
+    np.testing.assert_allclose(x[0], normalise_depth(depth))
+    np.testing.assert_allclose(x[1:], normalise_rgb(rgb).transpose(2, 0, 1))
+    assert encode_input(None, depth, 1).shape == (1, 4, 6) and encode_input(rgb, None, 3).shape == (3, 4, 6)
+    depth[0, 0] = np.nan
+    with pytest.raises(ValueError, match="inpaint_depth"):
+        encode_input(rgb, depth, 4)
+    with pytest.raises(ValueError, match="got 2"):
+        encode_input(rgb, depth, 2)
+
+
+def test_decode_maps_recovers_angle_and_width():
+    angle = np.deg2rad(-75.0)
+    maps = np.zeros((4, 32, 32), np.float32)
+    maps[1], maps[2], maps[3] = np.cos(2 * angle), np.sin(2 * angle), 0.2
+    maps[0, 10, 12] = 1.0
+    q, decoded, width = decode_maps(maps)
+    assert np.unravel_index(np.argmax(q), q.shape) == (10, 12) and q.max() < 1.0  # smoothed
+    np.testing.assert_allclose(decoded, angle, atol=1e-5)
+    np.testing.assert_allclose(width, 0.2 * 150.0, rtol=1e-5)
+    with pytest.raises(ValueError, match=r"4×H×W.*\(3, 32, 32\)"):
+        decode_maps(maps[:3])
 
 
 def test_preprocess_stacks_depth_then_rgb_at_224(detector):
