@@ -1,0 +1,176 @@
+"""Run independent episodes in parallel: in-process, in local processes, or as Ray tasks.
+
+An episode is `fn(seed)`, where the seed (an int, or any hashable, picklable key such as
+`("baseline", 7)`) alone determines its result. Workers build their own Drake diagrams from the
+seed, so nothing but seeds and results crosses a process boundary, and the merged results equal a
+sequential run, seed for seed. A worker that dies has its unfinished seeds re-run; since a result
+comes back only for a whole episode and each seed is re-run only when its try returned nothing,
+every seed is counted exactly once.
+
+    results = run_episodes(fn, seeds, workers=2)                      # local processes
+    results = run_episodes(fn, seeds, ray_address="auto")             # an existing Ray cluster
+"""
+
+from __future__ import annotations
+
+import multiprocessing
+import os
+from collections import Counter, deque
+from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
+from concurrent.futures.process import BrokenProcessPool
+from typing import Callable, Hashable, Iterable, TypeVar
+
+T = TypeVar("T")
+Progress = Callable[[Hashable, object], None]
+
+CRASH_KEY = "DRAKE_MANIP_TEST_CRASH_KEY"
+CRASH_MARKER = "DRAKE_MANIP_TEST_CRASH_MARKER"
+RAY_HINT = "install the extra: pip install 'drake-manip[ray]' (or pip install ray)"
+LOCAL_OBJECT_STORE_BYTES = 256 * 2**20  # episodes return small lists; don't reserve GBs of /dev/shm
+
+
+class WorkerDied(RuntimeError):
+    """An episode's worker died on every try (a crash that its seed reproduces, or a dying machine)."""
+
+
+def check_backend(workers: int | None, ray_address: str | None) -> None:
+    """Fail early, with how to fix it, on a worker count below 1 or a Ray address without Ray."""
+    if workers is not None and workers < 1:
+        raise ValueError(f"workers must be at least 1, got {workers}")
+    if ray_address is not None:
+        _import_ray()
+
+
+def run_episodes(fn: Callable[[Hashable], T], seeds: Iterable[Hashable], workers: int | None = None,
+                 ray_address: str | None = None, progress: Progress | None = None,
+                 max_retries: int = 3) -> list[T]:
+    """`[fn(s) for s in seeds]`, computed `workers` at a time; `progress(seed, result)` is called in
+    this process once per seed as each finishes (completion order), the list comes back in seed order.
+
+    Backends: no `ray_address` and `workers` 1 (the default): in this process, fn need not be
+    picklable. No `ray_address` and `workers` > 1: that many "spawn" processes (Drake and fork do not
+    mix). `ray_address`: Ray tasks, "local" starting a private cluster of `workers` CPUs (default all
+    of this machine's), anything else passed to `ray.init(address=...)` ("auto", "host:6379");
+    `workers` then caps the episodes in flight (default: the cluster's CPUs). A Ray connection already
+    made by the caller is used as it is. A seed whose worker dies is re-run up to `max_retries` times,
+    then WorkerDied; an exception raised by fn itself is not retried and propagates.
+    """
+    seeds = list(seeds)
+    if len(set(seeds)) != len(seeds):
+        raise ValueError(f"seeds must be unique, got {seeds}")
+    check_backend(workers, ray_address)
+    results: dict[Hashable, T] = {}
+
+    def deliver(seed, result) -> None:
+        results[seed] = result
+        if progress is not None:
+            progress(seed, result)
+
+    if ray_address is not None:
+        _run_ray(fn, seeds, workers, ray_address, max_retries, deliver)
+    elif (workers or 1) > 1:
+        _run_processes(fn, seeds, workers, max_retries, deliver, results)
+    else:
+        for seed in seeds:
+            deliver(seed, fn(seed))
+    return [results[seed] for seed in seeds]
+
+
+def _call(fn: Callable[[Hashable], T], seed: Hashable) -> T:
+    """Run one episode in a worker process; see `_crash_once_for_tests`."""
+    result = fn(seed)
+    _crash_once_for_tests(seed)
+    return result
+
+
+def _crash_once_for_tests(seed: Hashable) -> None:
+    """Test hook: the worker whose seed's repr equals $DRAKE_MANIP_TEST_CRASH_KEY dies after running
+    the episode, before returning it, on the first try only (the marker file $DRAKE_MANIP_TEST_CRASH_MARKER
+    records that try), which is the worst case for losing or double-counting an episode."""
+    marker = os.environ.get(CRASH_MARKER)
+    if not marker or os.environ.get(CRASH_KEY) != repr(seed):
+        return
+    try:
+        os.close(os.open(marker, os.O_CREAT | os.O_EXCL | os.O_WRONLY))
+    except FileExistsError:
+        return
+    os._exit(1)
+
+
+def _init_process(workers: int) -> None:
+    """Share the CPUs between the pool's processes (as Ray does for its workers) so that torch and
+    BLAS, imported later by the episodes, do not each start one thread per core."""
+    threads = str(max(1, (os.cpu_count() or 1) // workers))
+    for name in ("OMP_NUM_THREADS", "MKL_NUM_THREADS", "OPENBLAS_NUM_THREADS"):
+        os.environ.setdefault(name, threads)
+
+
+def _run_processes(fn, seeds, workers: int, max_retries: int, deliver, results: dict) -> None:
+    """Keep `workers` spawned processes busy; when one dies (BrokenProcessPool takes the whole pool
+    down), start a new pool for the seeds that have no result yet."""
+    deaths: Counter = Counter()
+    context = multiprocessing.get_context("spawn")
+    while pending := [s for s in seeds if s not in results]:
+        broken = []
+
+        def harvest(future, seed) -> None:
+            if isinstance(future.exception(), BrokenProcessPool):
+                broken.append(seed)
+            else:
+                deliver(seed, future.result())  # re-raises an exception of fn itself
+
+        with ProcessPoolExecutor(min(workers, len(pending)), mp_context=context,
+                                 initializer=_init_process, initargs=(workers,)) as pool:
+            queue, in_flight = deque(pending), {}
+            while (queue or in_flight) and not broken:
+                while queue and len(in_flight) < workers:
+                    seed = queue.popleft()
+                    in_flight[pool.submit(_call, fn, seed)] = seed
+                done, _ = wait(in_flight, return_when=FIRST_COMPLETED)
+                for future in done:
+                    harvest(future, in_flight.pop(future))
+        for future, seed in in_flight.items():  # the pool has shut down: every future is finished
+            harvest(future, seed)
+        deaths.update(broken)
+        if lost := [s for s in broken if deaths[s] > max_retries]:
+            raise WorkerDied(f"the worker running episode(s) {lost} died {max_retries + 1} times")
+
+
+def _import_ray():
+    try:
+        import ray
+    except ImportError as e:
+        raise ImportError(f"a Ray address was given but Ray is not installed; {RAY_HINT}") from e
+    return ray
+
+
+def _run_ray(fn, seeds, workers: int | None, address: str, max_retries: int, deliver) -> None:
+    """Submit one Ray task per seed, at most `workers` in flight; Ray re-runs a task whose worker or
+    node died (`max_retries`), and the task's single result is what counts."""
+    ray = _import_ray()
+    started = not ray.is_initialized()
+    if started and address == "local":
+        ray.init(address="local", num_cpus=workers or os.cpu_count(), include_dashboard=False,
+                 object_store_memory=LOCAL_OBJECT_STORE_BYTES)
+    elif started:
+        ray.init(address=address)
+    task = ray.remote(num_cpus=1, max_retries=max_retries)(_call)
+    limit = workers or max(1, int(ray.cluster_resources().get("CPU", 1)))
+    queue, in_flight = deque(seeds), {}
+    try:
+        while queue or in_flight:
+            while queue and len(in_flight) < limit:
+                seed = queue.popleft()
+                in_flight[task.remote(fn, seed)] = seed
+            ready, _ = ray.wait(list(in_flight), num_returns=1)
+            seed = in_flight.pop(ready[0])
+            try:
+                result = ray.get(ready[0])
+            except ray.exceptions.WorkerCrashedError as e:
+                raise WorkerDied(f"the worker running episode {seed!r} died {max_retries + 1} times") from e
+            deliver(seed, result)
+    finally:
+        for ref in in_flight:
+            ray.cancel(ref)
+        if started:
+            ray.shutdown()

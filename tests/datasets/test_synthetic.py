@@ -1,0 +1,125 @@
+"""Drake-rendered grasp dataset: files JacquardDataset reads, labels on the objects, widths within
+the stroke, determinism, disjoint held-out object seeds, and one physical check through the CLI."""
+
+import json
+import os
+
+os.environ["DRAKE_ALLOW_NETWORK"] = "none"
+
+import numpy as np
+import pytest
+
+from drake_manip.datasets.jacquard import JacquardDataset
+from drake_manip.datasets.synthetic import (
+    OBJECT_SEED_BASE,
+    OBJECT_SEED_SPAN,
+    ConvexPiece,
+    SyntheticConfig,
+    plan_scene,
+    render_scene,
+    write_scene,
+)
+from drake_manip.grasp import RobotGrasp, robot_to_image
+
+CONFIG = SyntheticConfig(object_set="household", min_objects=1, max_objects=2, seed=7)
+
+
+@pytest.fixture(scope="module")
+def scenes():
+    return [render_scene(CONFIG, i) for i in range(2)]
+
+
+def test_written_scenes_load_back_with_their_rectangles(scenes, tmp_path):
+    for scene in scenes:
+        write_scene(tmp_path, scene)
+    dataset = JacquardDataset(tmp_path)
+    assert len(dataset) == 2
+    for scene, sample in zip(scenes, dataset):
+        assert sample.image_id == scene.plan.image_id
+        assert sample.object_id == scene.plan.object_id
+        assert sample.rgb.shape == (480, 640, 3)
+        np.testing.assert_array_equal(sample.rgb, scene.rgb)
+        np.testing.assert_allclose(sample.rectangles, scene.rectangles, atol=1e-9)
+
+
+def test_every_object_gets_labels_and_each_rectangle_centre_shows_its_object(scenes):
+    for scene in scenes:
+        counts = np.bincount([g.object_index for g in scene.grasps], minlength=len(scene.object_names))
+        assert np.all(counts >= 5), (scene.object_kinds, counts)
+        assert np.all(counts <= CONFIG.max_grasps_per_object)
+        for g in scene.grasps:
+            u, v = np.rint(g.rectangle.center).astype(int)
+            assert scene.label_image[v, u] == scene.object_bodies[g.object_index]
+
+
+def test_rectangle_widths_fit_the_stroke_and_jaws_are_the_finger_width(scenes):
+    from drake_manip.scenario import load_scenario
+    from drake_manip.station import camera_info, look_at
+
+    scenario = load_scenario(CONFIG.scenario)
+    ee, cam = scenario.end_effector, scenario.camera
+    K = camera_info(scenario).intrinsic_matrix()
+    X_WC = look_at(cam.position, cam.target, cam.up)
+    for scene in scenes:
+        for g in scene.grasps:
+            stroke_px = robot_to_image(RobotGrasp(g.p_WG, g.yaw, ee.stroke), K, X_WC).width
+            finger_px = robot_to_image(RobotGrasp(g.p_WG, g.yaw + np.pi / 2, ee.finger_width), K, X_WC).width
+            assert g.rectangle.width <= stroke_px + 1e-9
+            assert g.contact_width < g.opening <= ee.stroke
+            assert g.rectangle.length == pytest.approx(finger_px)
+
+
+def test_same_seed_gives_identical_rectangles(scenes):
+    again = render_scene(CONFIG, 1)
+    np.testing.assert_array_equal(again.rectangles, scenes[1].rectangles)
+    np.testing.assert_array_equal(again.depth, scenes[1].depth)
+
+
+def test_train_and_test_object_seeds_are_disjoint():
+    train = {plan_scene(SyntheticConfig(split="train", seed=s), i).object_seed for s in range(3) for i in range(300)}
+    test = {plan_scene(SyntheticConfig(split="test", seed=s), i).object_seed for s in range(3) for i in range(300)}
+    assert not train & test
+    assert all(OBJECT_SEED_BASE["train"] <= s < OBJECT_SEED_BASE["train"] + OBJECT_SEED_SPAN for s in train)
+    assert all(OBJECT_SEED_BASE["test"] <= s < OBJECT_SEED_BASE["test"] + OBJECT_SEED_SPAN for s in test)
+
+
+def test_line_clipping_gives_entry_exit_and_outward_normals():
+    # A 0.1 m cube at (1, 0, 0) and a ball of radius 0.05 at the origin, lines along +x.
+    box = ConvexPiece(0, np.vstack([np.eye(3), -np.eye(3)]), np.array([1.05, 0.05, 0.05, -0.95, 0.05, 0.05]),
+                      np.eye(3), np.array([1.0, 0, 0]), np.array([1.0, 0, 0]), 0.09)
+    ball = ConvexPiece(1, np.zeros((0, 3)), np.zeros(0), np.eye(3), np.zeros(3), np.zeros(3), 0.05,
+                       np.ones(3), 0.05)
+    p_WO = np.array([[-1.0, 0.0, 0.0], [-1.0, 0.03, 0.0], [-1.0, 0.2, 0.0]])
+    d_W = np.tile([1.0, 0.0, 0.0], (3, 1))
+    hit, s_in, s_out, n_in, n_out = box.clip(p_WO, d_W)
+    np.testing.assert_array_equal(hit, [True, True, False])
+    np.testing.assert_allclose(s_in[:2], 1.95)
+    np.testing.assert_allclose(s_out[:2], 2.05)
+    np.testing.assert_allclose(n_in[:2], [[-1, 0, 0]] * 2)
+    hit, s_in, s_out, n_in, n_out = ball.clip(p_WO, d_W)
+    np.testing.assert_array_equal(hit, [True, True, False])
+    np.testing.assert_allclose(s_in[1], 1.0 - 0.04)
+    np.testing.assert_allclose(n_out[1], [0.8, 0.6, 0.0])
+
+
+def _cli():
+    """The CLI module, loaded from its file (training/ is scripts, not a package)."""
+    import importlib.util
+    from pathlib import Path
+
+    path = Path(__file__).parents[2] / "training" / "render_grasp_dataset.py"
+    spec = importlib.util.spec_from_file_location("render_grasp_dataset", path)
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
+
+def test_cli_checks_a_label_physically_and_reports_it(tmp_path):
+    assert _cli().main(["--out", str(tmp_path), "--scenes", "1", "--seed", "7", "--max-objects", "2",
+                 "--check-fraction", "1", "--no-progress"]) == 0
+    summary = json.loads((tmp_path / "summary.json").read_text())
+    assert summary["split"] == "train" and summary["object_seeds"] == [plan_scene(CONFIG, 0).object_seed]
+    (record,) = summary["scene_records"][0]["checks"]
+    assert isinstance(record["lifted"], bool)
+    assert summary["physical_check"]["grasps_executed"] == 1
+    assert len(JacquardDataset(tmp_path)) == 1

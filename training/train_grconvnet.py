@@ -1,0 +1,135 @@
+"""Train GR-ConvNet (v1 or v2) on a Jacquard-format grasp dataset, e.g. the Drake-rendered one.
+
+    python training/train_grconvnet.py --train data/synthetic/train --val data/synthetic/test \
+        --out runs/grconvnet_v2 --epochs 20
+Checkpoints every epoch (atomic; `--resume` continues), TensorBoard logs in --out, the best model
+by validation IoU accuracy saved as safetensors with a model card beside it.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import shlex
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import torch
+from torch.utils.data import DataLoader
+from tqdm import tqdm
+
+from drake_manip.checkpoint import load_checkpoint, save_checkpoint
+from drake_manip.datasets.jacquard import JacquardDataset
+from drake_manip.models.grconvnet import GRConvNet, compute_loss
+from drake_manip.models.grconvnet_training import (
+    CropSpec,
+    GraspTrainingSet,
+    collate,
+    evaluate,
+    learning_rate,
+    make_optimizer,
+    set_lr,
+)
+from drake_manip.models.weights import save_weights
+
+
+def workspace_crop(preset: str) -> CropSpec:
+    """The image square the grasp detector uses in that preset's cell (station.image_crop)."""
+    from drake_manip.scenario import load_scenario
+    from drake_manip.station import build_station
+
+    scenario = load_scenario(preset)
+    scenario.objects.count = 0
+    return CropSpec(*build_station(scenario).image_crop())
+
+
+def parse_args(argv=None):
+    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    p.add_argument("--train", type=Path, required=True, help="training dataset root (Jacquard format)")
+    p.add_argument("--val", type=Path, required=True, help="validation dataset root (held-out objects)")
+    p.add_argument("--out", type=Path, required=True, help="run folder: checkpoints, logs, weights")
+    p.add_argument("--version", type=int, choices=(1, 2), default=2)
+    p.add_argument("--channels", type=int, default=32, help="filters k (32 in the dissertation)")
+    p.add_argument("--dropout", type=float, default=0.1)
+    p.add_argument("--epochs", type=int, default=20)
+    p.add_argument("--batch-size", type=int, default=8)
+    p.add_argument("--lr", type=float, default=None,
+                   help="peak learning rate (default: the dissertation's 1e-3 for v1, 1e-4 for v2)")
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--crop-preset", default="grasping_cell", help="cell whose camera crop the model sees")
+    p.add_argument("--resume", action="store_true", help="continue from --out/checkpoint.safetensors")
+    p.add_argument("--device", default=None, help="cpu or cuda (default: cuda when available)")
+    return p.parse_args(argv)
+
+
+def main(argv=None) -> dict:
+    args = parse_args(argv)
+    lr = args.lr if args.lr is not None else (1e-3 if args.version == 1 else 1e-4)
+    device = torch.device(args.device or ("cuda" if torch.cuda.is_available() else "cpu"))
+    torch.manual_seed(args.seed)
+    crop = workspace_crop(args.crop_preset)
+    train_set = GraspTrainingSet(JacquardDataset(args.train), crop, augment=True, seed=args.seed)
+    val_set = GraspTrainingSet(JacquardDataset(args.val), crop)
+    model = GRConvNet(4, args.channels, args.version, args.dropout if args.version == 2 else 0.0).to(device)
+    optimizer = make_optimizer(model, args.version, lr)
+    args.out.mkdir(parents=True, exist_ok=True)
+    ckpt_path = args.out / "checkpoint.safetensors"
+    start_epoch, step, best, history = 0, 0, -1.0, []
+    if args.resume and ckpt_path.exists():
+        state = load_checkpoint(ckpt_path)
+        model.load_state_dict(state["model"])
+        optimizer.load_state_dict(state["optimizer"])
+        start_epoch, step, best, history = state["epoch"], state["step"], state["best"], state["history"]
+        torch.set_rng_state(state["torch_rng"])
+        print(f"resumed from {ckpt_path} at epoch {start_epoch}")
+    from torch.utils.tensorboard import SummaryWriter
+
+    writer = SummaryWriter(str(args.out / "tensorboard"))
+    total_steps = args.epochs * max(1, len(train_set) // args.batch_size)
+    val_loader = DataLoader(val_set, batch_size=args.batch_size, collate_fn=collate)
+    for epoch in range(start_epoch, args.epochs):
+        train_set.epoch = epoch
+        loader = DataLoader(train_set, batch_size=args.batch_size, shuffle=True, collate_fn=collate,
+                            generator=torch.Generator().manual_seed(args.seed * 1000 + epoch), drop_last=True)
+        model.train()
+        t0, seen = time.perf_counter(), 0
+        bar = tqdm(loader, desc=f"epoch {epoch + 1}/{args.epochs}", unit="batch")
+        for x, y, _ in bar:
+            set_lr(optimizer, learning_rate(step, total_steps, lr, args.version))
+            loss, parts = compute_loss(model(x.to(device)), y.to(device).split(1, dim=1))
+            optimizer.zero_grad()
+            loss.backward()
+            optimizer.step()
+            step += 1
+            seen += len(x)
+            writer.add_scalar("train/loss", float(loss), step)
+            for name, value in parts.items():
+                writer.add_scalar(f"train/loss_{name}", float(value), step)
+            bar.set_postfix(loss=f"{float(loss):.4f}")
+        throughput = seen / (time.perf_counter() - t0)
+        metrics = evaluate(model, val_loader, device)
+        metrics.update(epoch=epoch + 1, samples_per_s=throughput, lr=optimizer.param_groups[0]["lr"])
+        history.append(metrics)
+        for key, value in metrics.items():
+            writer.add_scalar(f"val/{key}", value, epoch + 1)
+        print(json.dumps(metrics))
+        if metrics["iou_0.25"] > best:
+            best = metrics["iou_0.25"]
+            save_weights(model, args.out / "best.safetensors", {
+                "trained_by": "training/train_grconvnet.py", "epoch": str(epoch + 1),
+                "val_iou_0.25": f"{best:.4f}", "train_data": str(args.train), "seed": str(args.seed),
+                "input_crop": json.dumps([crop.top, crop.left, crop.size])})
+        save_checkpoint(ckpt_path, {"model": model.state_dict(), "optimizer": optimizer.state_dict(),
+                                    "epoch": epoch + 1, "step": step, "best": best, "history": history,
+                                    "torch_rng": torch.get_rng_state()})
+    writer.close()
+    summary = {"command": " ".join(shlex.quote(a) for a in [sys.executable, *sys.argv]),
+               "best_val_iou_0.25": best, "history": history}
+    (args.out / "summary.json").write_text(json.dumps(summary, indent=2))
+    return summary
+
+
+if __name__ == "__main__":
+    main()
