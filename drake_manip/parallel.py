@@ -13,6 +13,7 @@ every seed is counted exactly once.
 
 from __future__ import annotations
 
+import argparse
 import multiprocessing
 import os
 from collections import Counter, deque
@@ -30,7 +31,18 @@ LOCAL_OBJECT_STORE_BYTES = 256 * 2**20  # episodes return small lists; don't res
 
 
 class WorkerDied(RuntimeError):
-    """An episode's worker died on every try (a crash that its seed reproduces, or a dying machine)."""
+    """An episode lost its worker on every try: a crash that its seed reproduces, a dying machine, or
+    (local processes) a pool that another episode's crash took down each time, all being re-run."""
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    """The flags `--workers` and `--ray-address` of every evaluation command, as `run_episodes` reads them."""
+    parser.add_argument("--workers", type=int, default=None,
+                        help="episodes at once: local processes, or Ray tasks with --ray-address "
+                             "(default 1; with --ray-address, the cluster's CPUs)")
+    parser.add_argument("--ray-address", default=None,
+                        help="run on Ray: 'local' starts a cluster of --workers CPUs here; 'auto' or "
+                             "HOST:6379 joins one started with `ray start` (needs the [ray] extra)")
 
 
 def check_backend(workers: int | None, ray_address: str | None) -> None:
@@ -107,18 +119,11 @@ def _init_process(workers: int) -> None:
 
 def _run_processes(fn, seeds, workers: int, max_retries: int, deliver, results: dict) -> None:
     """Keep `workers` spawned processes busy; when one dies (BrokenProcessPool takes the whole pool
-    down), start a new pool for the seeds that have no result yet."""
+    down, and with it every episode in flight), start a new pool for the seeds without a result."""
     deaths: Counter = Counter()
     context = multiprocessing.get_context("spawn")
     while pending := [s for s in seeds if s not in results]:
         broken = []
-
-        def harvest(future, seed) -> None:
-            if isinstance(future.exception(), BrokenProcessPool):
-                broken.append(seed)
-            else:
-                deliver(seed, future.result())  # re-raises an exception of fn itself
-
         with ProcessPoolExecutor(min(workers, len(pending)), mp_context=context,
                                  initializer=_init_process, initargs=(workers,)) as pool:
             queue, in_flight = deque(pending), {}
@@ -128,12 +133,23 @@ def _run_processes(fn, seeds, workers: int, max_retries: int, deliver, results: 
                     in_flight[pool.submit(_call, fn, seed)] = seed
                 done, _ = wait(in_flight, return_when=FIRST_COMPLETED)
                 for future in done:
-                    harvest(future, in_flight.pop(future))
-        for future, seed in in_flight.items():  # the pool has shut down: every future is finished
-            harvest(future, seed)
+                    seed = in_flight.pop(future)
+                    if not _harvest(future, seed, deliver):
+                        broken.append(seed)
+        # the pool has shut down, so every future left in flight has finished, one way or the other
+        broken += [seed for future, seed in in_flight.items() if not _harvest(future, seed, deliver)]
         deaths.update(broken)
         if lost := [s for s in broken if deaths[s] > max_retries]:
-            raise WorkerDied(f"the worker running episode(s) {lost} died {max_retries + 1} times")
+            raise WorkerDied(f"episode(s) {lost} lost their worker on each of {max_retries + 1} tries")
+
+
+def _harvest(future, seed, deliver) -> bool:
+    """Deliver a finished future's result (re-raising an exception of fn itself); False when its
+    worker died instead."""
+    if isinstance(future.exception(), BrokenProcessPool):
+        return False
+    deliver(seed, future.result())
+    return True
 
 
 def _import_ray():
@@ -167,7 +183,7 @@ def _run_ray(fn, seeds, workers: int | None, address: str, max_retries: int, del
             try:
                 result = ray.get(ready[0])
             except ray.exceptions.WorkerCrashedError as e:
-                raise WorkerDied(f"the worker running episode {seed!r} died {max_retries + 1} times") from e
+                raise WorkerDied(f"episode(s) {[seed]} lost their worker on each of {max_retries + 1} tries") from e
             deliver(seed, result)
     finally:
         for ref in in_flight:

@@ -61,6 +61,8 @@ def parse_args(argv=None):
     p.add_argument("--crop-preset", default="grasping_cell", help="cell whose camera crop the model sees")
     p.add_argument("--resume", action="store_true", help="continue from --out/checkpoint.safetensors")
     p.add_argument("--device", default=None, help="cpu or cuda (default: cuda when available)")
+    p.add_argument("--export", type=Path, default=None,
+                   help="also copy the best weights here, with a model card (FILE.md) beside them")
     return p.parse_args(argv)
 
 
@@ -104,7 +106,7 @@ def main(argv=None) -> dict:
             optimizer.step()
             step += 1
             seen += len(x)
-            writer.add_scalar("train/loss", float(loss), step)
+            writer.add_scalar("train/loss", float(loss.detach()), step)
             for name, value in parts.items():
                 writer.add_scalar(f"train/loss_{name}", float(value), step)
             bar.set_postfix(loss=f"{float(loss):.4f}")
@@ -128,7 +130,57 @@ def main(argv=None) -> dict:
     summary = {"command": " ".join(shlex.quote(a) for a in [sys.executable, *sys.argv]),
                "best_val_iou_0.25": best, "history": history}
     (args.out / "summary.json").write_text(json.dumps(summary, indent=2))
+    if args.export is not None:
+        export(args, summary)
     return summary
+
+
+def export(args, summary: dict) -> None:
+    """Copy best.safetensors to `--export` and write its model card (command, data, metrics)."""
+    import shutil
+
+    args.export.parent.mkdir(parents=True, exist_ok=True)
+    shutil.copyfile(args.out / "best.safetensors", args.export)
+    data = {}
+    for split, root in (("train", args.train), ("val", args.val)):
+        path = Path(root) / "summary.json"
+        if path.exists():
+            info = json.loads(path.read_text())
+            data[split] = {k: info[k] for k in ("split", "object_seed_range", "scenes", "grasps", "physical_check")
+                           if k in info}
+    best = max(summary["history"], key=lambda h: h["iou_0.25"])
+    lines = [
+        f"# {args.export.name}",
+        "",
+        f"GR-ConvNet v{args.version}, RGB-D input (depth, R, G, B), k = {args.channels}, "
+        f"dropout {args.dropout if args.version == 2 else 0.0}, trained by `training/train_grconvnet.py`.",
+        "",
+        "## Command",
+        "",
+        f"    {summary['command']}",
+        "",
+        f"Seed {args.seed}; {args.epochs} epochs, batch {args.batch_size}; input crop of the "
+        f"`{args.crop_preset}` camera.",
+        "",
+        "## Data",
+        "",
+        f"Drake-rendered grasp datasets (Jacquard format, `training/render_grasp_dataset.py`): "
+        f"train `{args.train}`, validation (held-out objects) `{args.val}`.",
+        "",
+        "```json",
+        json.dumps(data, indent=2),
+        "```",
+        "",
+        "## Validation metrics (best epoch)",
+        "",
+        "| epoch | IoU 0.25 | IoU 0.30 | IoU 0.35 | IoU 0.40 |",
+        "|---|---|---|---|---|",
+        f"| {best['epoch']} | {100 * best['iou_0.25']:.1f} % | {100 * best['iou_0.30']:.1f} % | "
+        f"{100 * best['iou_0.35']:.1f} % | {100 * best['iou_0.40']:.1f} % |",
+        "",
+        "Per-epoch history: `summary.json` of the run folder.",
+    ]
+    args.export.with_suffix(".md").write_text("\n".join(lines) + "\n")
 
 
 if __name__ == "__main__":

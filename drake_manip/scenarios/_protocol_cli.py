@@ -1,20 +1,24 @@
-"""Shared command line of the grasping protocols (`clutter`, `isolated`): flags, the run loop,
-the results table and `results.json`."""
+"""Shared command line of the grasping protocols (`clutter`, `isolated`): flags, one run as a pure
+function of (policy, seed), its execution in-process, in local processes or on a Ray cluster
+(`drake_manip.parallel`), the results table and `results.json`."""
 
 from __future__ import annotations
 
 import argparse
 import dataclasses as dc
+import functools
 import json
+import os
 import time
 from pathlib import Path
 
 import numpy as np
 
-from drake_manip.evaluation.grasping import POLICIES, attempt_pick_and_place, objects_on_table, summarize
+from drake_manip.evaluation.grasping import POLICIES, Attempt, attempt_pick_and_place, objects_on_table, summarize
+from drake_manip.parallel import add_arguments, check_backend, run_episodes
 from drake_manip.scenario import load_scenario
 
-DEFAULT_WEIGHTS = Path(__file__).resolve().parents[1] / "models" / "weights" / "grconvnet_v2_rgbd_drake.safetensors"
+DEFAULT_WEIGHTS = Path(__file__).resolve().parents[1] / "models" / "pretrained" / "grconvnet_v2_rgbd_drake.safetensors"
 
 
 def parser(description: str, *, objects: int, runs: int) -> argparse.ArgumentParser:
@@ -33,30 +37,80 @@ def parser(description: str, *, objects: int, runs: int) -> argparse.ArgumentPar
     p.add_argument("--max-failures", type=int, default=10, help="failed attempts in a row that end a run")
     p.add_argument("--out", type=Path, default=None, help="output folder")
     p.add_argument("--save-images", action="store_true", help="save each frame with the chosen grasp drawn")
-    p.add_argument("--meshcat", action="store_true", help="show the run live in Meshcat")
-    p.add_argument("--record", action="store_true", help="save a self-contained Meshcat HTML replay")
+    p.add_argument("--meshcat", action="store_true", help="show the run live in Meshcat (--workers 1 only)")
+    p.add_argument("--record", action="store_true",
+                   help="save a self-contained Meshcat HTML replay (--workers 1 only)")
+    add_arguments(p)
     return p
 
 
-def _scenario(args, count: int, seed: int, drop_box: bool):
-    scenario = load_scenario("baxter_bench" if args.arm == "baxter" else "grasping_cell")
+@dc.dataclass(frozen=True)
+class RunSettings:
+    """Everything a run needs besides its (policy, seed): small and picklable, so that any worker
+    process rebuilds the same cell from it."""
+
+    arm: str
+    object_set: str
+    objects: int
+    clutter: bool
+    base_seed: int
+    max_failures: int
+    weights: Path
+    X_WC: object | None  # calibrated camera pose (RigidTransform); None keeps the true pose
+    images: Path | None  # folder for annotated frames; None saves none
+
+
+def run_one(settings: RunSettings, key: tuple[str, int], meshcat=None, record_to: Path | None = None
+            ) -> list[Attempt]:
+    """One run: build the station for seed `key[1]`, spawn its objects, and attempt picks with
+    policy `key[0]` until the table is clear (or one attempt, isolated). Depends on its arguments
+    only, so every process computes the same attempts. `meshcat`/`record_to` need this process."""
+    from drake_manip.station import build_station
+
+    policy, seed = key
+    run = seed - settings.base_seed
+    station = build_station(_scenario(settings, seed), with_planner=True, meshcat=meshcat,
+                            grasp_detector=_detector(settings.weights) if policy == "grconvnet" else None)
+    if settings.X_WC is not None:
+        station.X_WC = settings.X_WC
+    simulator = station.create_simulator()
+    if record_to is not None:
+        meshcat.StartRecording()
+    station.spawn_objects(simulator, np.random.default_rng(seed))
+    attempts, failures = [], 0
+    while objects_on_table(station, simulator.get_context()) and failures < settings.max_failures:
+        attempt = attempt_pick_and_place(station, simulator, POLICIES[policy], policy, run, len(attempts))
+        attempts.append(attempt)
+        if settings.images is not None:
+            _save_frame(station, simulator.get_context(), attempt, settings.images)
+        failures = 0 if attempt.success else failures + 1
+        if not settings.clutter:
+            break
+    if record_to is not None:
+        meshcat.StopRecording()
+        meshcat.PublishRecording()
+        (record_to / f"replay_{policy}_run{run:03d}.html").write_text(meshcat.StaticHtml())
+    return attempts
+
+
+def _scenario(settings: RunSettings, seed: int):
+    scenario = load_scenario("baxter_bench" if settings.arm == "baxter" else "grasping_cell")
     if scenario.workspace.basket is None:
         from drake_manip.scenario import BinConfig
 
         scenario.workspace.basket = BinConfig(name="basket", center_xy=[0.35, -0.62],
                                               inner_size=[0.25, 0.25, 0.1], wall=0.01)
-    scenario.objects.set, scenario.objects.count = args.object_set, count
-    scenario.objects.seed, scenario.objects.drop_box = seed, drop_box
+    scenario.objects.set, scenario.objects.count = settings.object_set, settings.objects
+    scenario.objects.seed, scenario.objects.drop_box = seed, settings.clutter
     return scenario
 
 
+@functools.cache
 def _detector(path: Path):
+    """The GR-ConvNet detector, loaded once per process and shared by its runs."""
     from drake_manip.models.inference import GraspDetector
     from drake_manip.models.weights import load_grconvnet
 
-    if not path.exists():
-        raise SystemExit(f"weights file {path} not found; train one with training/train_grconvnet.py "
-                         "or pass --weights")
     return GraspDetector(load_grconvnet(path))
 
 
@@ -76,64 +130,85 @@ def _save_frame(station, context, attempt, out: Path) -> None:
     cv2.imwrite(str(out / name), image)
 
 
-def run_protocol(args, *, name: str, objects_per_run: int, clutter: bool) -> dict:
-    """Run the protocol for each policy and seed; write results.json and print a table."""
-    from tqdm import tqdm
+def _settings(args, objects_per_run: int, clutter: bool, out: Path) -> RunSettings:
+    """Check the flags and read the files a run needs, here, before any worker starts."""
+    if (args.meshcat or args.record) and ((args.workers or 1) > 1 or args.ray_address):
+        raise SystemExit("--meshcat and --record show one simulation at a time: "
+                         "use them with --workers 1 and without --ray-address")
+    try:
+        check_backend(args.workers, args.ray_address)
+    except (ValueError, ImportError) as e:
+        raise SystemExit(str(e)) from None
+    if args.policy in ("grconvnet", "both") and not args.weights.exists():
+        raise SystemExit(f"weights file {args.weights} not found; train one with training/train_grconvnet.py "
+                         "or pass --weights")
+    X_WC = None
+    if args.calibration is not None:
+        from drake_manip.scenarios.calibration import load_calibrated_pose
 
-    from drake_manip.station import build_station
+        X_WC = load_calibrated_pose(args.calibration)
+    return RunSettings(arm=args.arm, object_set=args.object_set, objects=objects_per_run, clutter=clutter,
+                       base_seed=args.seed, max_failures=args.max_failures, weights=args.weights.resolve(),
+                       X_WC=X_WC, images=out.resolve() if args.save_images else None)
+
+
+def _write_json(path: Path, data: dict) -> None:
+    """Write through a temporary file, so a reader of the live results never sees half a file."""
+    tmp = path.with_suffix(".json.tmp")
+    tmp.write_text(json.dumps(data, indent=2))
+    os.replace(tmp, path)
+
+
+def outcomes(results: dict) -> list[dict]:
+    """The attempts of a results.json without their wall-clock timings: what two runs of the same
+    seeds must agree on, however they were spread over workers."""
+    return [{k: v for k, v in attempt.items() if k != "times"} for attempt in results["attempts"]]
+
+
+def run_protocol(args, *, name: str, objects_per_run: int, clutter: bool) -> dict:
+    """Run the protocol for each policy and seed; keep results.json current as runs finish, and
+    print a table at the end. Attempts are listed by policy, then seed, whatever finished first."""
+    from tqdm import tqdm
 
     out = args.out or Path("out") / name
     out.mkdir(parents=True, exist_ok=True)
+    settings = _settings(args, objects_per_run, clutter, out)
     policies = list(POLICIES) if args.policy == "both" else [args.policy]
-    detector = _detector(args.weights) if "grconvnet" in policies else None
+    keys = [(policy, args.seed + run) for policy in policies for run in range(args.runs)]
     meshcat = None
     if args.meshcat or args.record:
         from pydrake.geometry import StartMeshcat
 
         meshcat = StartMeshcat()
-    attempts, started = [], time.perf_counter()
-    for policy in policies:
-        bar = tqdm(total=args.runs * objects_per_run, desc=f"{name} [{policy}]", unit="attempt")
-        for run in range(args.runs):
-            scenario = _scenario(args, objects_per_run, args.seed + run, drop_box=clutter)
-            station = build_station(scenario, with_planner=True, meshcat=meshcat,
-                                    grasp_detector=detector if policy == "grconvnet" else None)
-            if args.calibration is not None:
-                from drake_manip.scenarios.calibration import load_calibrated_pose
+    header = {"protocol": name, "objects_per_run": objects_per_run, "runs": args.runs,
+              "seed": args.seed, "arm": args.arm, "object_set": args.object_set,
+              "weights": str(args.weights) if "grconvnet" in policies else None,
+              "workers": args.workers, "ray_address": args.ray_address}
+    started, finished = time.perf_counter(), {}
 
-                station.X_WC = load_calibrated_pose(args.calibration)
-            simulator = station.create_simulator()
-            if meshcat is not None and args.record:
-                meshcat.StartRecording()
-            station.spawn_objects(simulator, np.random.default_rng(args.seed + run))
-            failures, index = 0, 0
-            while objects_on_table(station, simulator.get_context()) and failures < args.max_failures:
-                attempt = attempt_pick_and_place(station, simulator, POLICIES[policy], policy, run, index)
-                attempts.append(attempt)
-                if args.save_images:
-                    _save_frame(station, simulator.get_context(), attempt, out)
-                failures = 0 if attempt.success else failures + 1
-                index += 1
-                bar.update(1)
-                bar.set_postfix(success=f"{sum(a.success for a in attempts if a.policy == policy)}"
-                                        f"/{sum(a.policy == policy for a in attempts)}")
-                if not clutter:
-                    break
-            if meshcat is not None and args.record:
-                meshcat.StopRecording()
-                meshcat.PublishRecording()
-                (out / f"replay_{policy}_run{run:03d}.html").write_text(meshcat.StaticHtml())
-        bar.close()
-    summary = summarize(attempts)
-    results = {"protocol": name, "objects_per_run": objects_per_run, "runs": args.runs,
-               "seed": args.seed, "arm": args.arm, "object_set": args.object_set,
-               "weights": str(args.weights) if detector else None,
-               "wall_time_s": round(time.perf_counter() - started, 1),
-               "summary": summary, "attempts": [dc.asdict(a) for a in attempts]}
-    (out / "results.json").write_text(json.dumps(results, indent=2))
+    def results(complete: bool) -> dict:
+        attempts = [a for key in keys for a in finished.get(key, [])]
+        return {**header, "complete": complete, "runs_finished": len(finished),
+                "wall_time_s": round(time.perf_counter() - started, 1),
+                "summary": summarize(attempts), "attempts": [dc.asdict(a) for a in attempts]}
+
+    bar = tqdm(total=len(keys), desc=name, unit="run")
+
+    def progress(key, attempts: list[Attempt]) -> None:
+        finished[key] = attempts
+        live = results(False)
+        _write_json(out / "results.json", live)
+        bar.update(1)
+        bar.set_postfix_str(" ".join(f"{p} {s['successes']}/{s['attempts']}" for p, s in live["summary"].items()))
+
+    run = functools.partial(run_one, settings, meshcat=meshcat, record_to=out if args.record else None)
+    run_episodes(run, keys, workers=args.workers, ray_address=args.ray_address, progress=progress)
+    bar.close()
+    final = results(True)
+    _write_json(out / "results.json", final)
     print(f"\n{'policy':<12}{'attempts':>9}{'successes':>10}{'pick success':>14}{'s/attempt':>11}")
-    for policy, s in summary.items():
+    for policy, s in final["summary"].items():
         print(f"{policy:<12}{s['attempts']:>9}{s['successes']:>10}{100 * s['pick_success_rate']:>13.1f}%"
               f"{s['wall_s_per_attempt_median']:>11.2f}")
     print(f"results written to {out / 'results.json'}")
-    return results
+    return final

@@ -102,20 +102,8 @@ def test_line_clipping_gives_entry_exit_and_outward_normals():
     np.testing.assert_allclose(n_out[1], [0.8, 0.6, 0.0])
 
 
-def _cli():
-    """The CLI module, loaded from its file (training/ is scripts, not a package)."""
-    import importlib.util
-    from pathlib import Path
-
-    path = Path(__file__).parents[2] / "training" / "render_grasp_dataset.py"
-    spec = importlib.util.spec_from_file_location("render_grasp_dataset", path)
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
-    return module
-
-
-def test_cli_checks_a_label_physically_and_reports_it(tmp_path):
-    assert _cli().main(["--out", str(tmp_path), "--scenes", "1", "--seed", "7", "--max-objects", "2",
+def test_cli_checks_a_label_physically_and_reports_it(tmp_path, script):
+    assert script("training/render_grasp_dataset.py").main(["--out", str(tmp_path), "--scenes", "1", "--seed", "7", "--max-objects", "2",
                  "--check-fraction", "1", "--no-progress"]) == 0
     summary = json.loads((tmp_path / "summary.json").read_text())
     assert summary["split"] == "train" and summary["object_seeds"] == [plan_scene(CONFIG, 0).object_seed]

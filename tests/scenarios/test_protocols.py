@@ -1,0 +1,45 @@
+"""The clutter protocol end to end with the baseline policy: a short run writes a valid
+results.json, and spreading it over worker processes changes no attempt."""
+
+import os
+
+os.environ.setdefault("DRAKE_ALLOW_NETWORK", "none")
+
+import json
+import sys
+
+import pytest
+
+from drake_manip.scenarios import clutter
+from drake_manip.scenarios._protocol_cli import outcomes
+
+SHORT = ["--policy", "baseline", "--objects", "3", "--runs", "1"]
+
+
+@pytest.fixture(scope="module")
+def sequential(tmp_path_factory):
+    out = tmp_path_factory.mktemp("clutter")
+    return clutter.main([*SHORT, "--out", str(out)]), out / "results.json"
+
+
+def test_short_clutter_run_completes_and_writes_valid_results(sequential):
+    results, path = sequential
+    assert json.loads(path.read_text()) == results
+    assert results["protocol"] == "clutter" and results["objects_per_run"] == 3 and results["complete"]
+    attempts = results["attempts"]
+    assert 1 <= len(attempts) <= 3 + 10  # each object, or the run ended after failures
+    assert [a["index"] for a in attempts] == list(range(len(attempts)))
+    summary = results["summary"]["baseline"]
+    assert summary["attempts"] == len(attempts) and summary["successes"] == sum(a["success"] for a in attempts)
+
+
+def test_two_workers_give_identical_attempts(sequential, tmp_path):
+    assert outcomes(clutter.main([*SHORT, "--workers", "2", "--out", str(tmp_path)])) == outcomes(sequential[0])
+
+
+def test_live_view_with_workers_and_ray_without_ray_fail_clearly(tmp_path, monkeypatch):
+    with pytest.raises(SystemExit, match="--workers 1"):
+        clutter.main([*SHORT, "--meshcat", "--workers", "2", "--out", str(tmp_path)])
+    monkeypatch.setitem(sys.modules, "ray", None)  # as if Ray were not installed
+    with pytest.raises(SystemExit, match=r"drake-manip\[ray\]"):
+        clutter.main([*SHORT, "--ray-address", "auto", "--out", str(tmp_path)])

@@ -1,0 +1,95 @@
+"""drake_manip.parallel: local processes and a local Ray cluster give the sequential results seed
+for seed, also when a worker dies mid-run after finishing its episode."""
+
+import os
+
+os.environ.setdefault("DRAKE_ALLOW_NETWORK", "none")
+
+import numpy as np
+import pytest
+
+from drake_manip import parallel
+from drake_manip.parallel import WorkerDied, run_episodes
+from drake_manip.scenarios import isolated
+from drake_manip.scenarios._protocol_cli import outcomes
+
+CRASH_SEED = 2  # of the isolated runs below: its worker dies once, after running it
+ISOLATED = ["--policy", "baseline", "--runs", "4", "--seed", "0"]
+
+
+def draw(seed):
+    """A cheap episode that depends only on its seed (importable by spawned workers)."""
+    return np.random.default_rng(seed).integers(0, 1000, 3).tolist()
+
+
+def crash_once(monkeypatch, tmp_path, seed):
+    """Arm the test hook: the worker that runs `seed` dies on its first try; returns the marker."""
+    marker = tmp_path / "crashed"
+    monkeypatch.setenv(parallel.CRASH_KEY, repr(seed))
+    monkeypatch.setenv(parallel.CRASH_MARKER, str(marker))
+    return marker
+
+
+def test_in_process_returns_seed_order_and_reports_each_seed_once():
+    seen = []
+    assert run_episodes(draw, [3, 1, 2], progress=lambda s, r: seen.append(s)) == [draw(3), draw(1), draw(2)]
+    assert seen == [3, 1, 2]
+
+
+def test_rejects_duplicate_seeds_and_worker_counts_below_one():
+    with pytest.raises(ValueError, match="unique"):
+        run_episodes(draw, [1, 1])
+    with pytest.raises(ValueError, match="at least 1"):
+        run_episodes(draw, [1], workers=0)
+
+
+def test_processes_rerun_the_episode_of_a_dead_worker_and_count_it_once(tmp_path, monkeypatch):
+    marker = crash_once(monkeypatch, tmp_path, 3)
+    seen = []
+    results = run_episodes(draw, range(6), workers=2, progress=lambda s, r: seen.append(s))
+    assert marker.exists()
+    assert results == [draw(s) for s in range(6)]
+    assert sorted(seen) == list(range(6))
+
+
+def test_an_episode_whose_worker_dies_on_every_allowed_try_is_reported(tmp_path, monkeypatch):
+    crash_once(monkeypatch, tmp_path, 1)
+    with pytest.raises(WorkerDied, match=r"episode\(s\) \[1\] lost their worker on each of 1 tries"):
+        run_episodes(draw, [1], workers=2, max_retries=0)
+
+
+@pytest.fixture(scope="module")
+def sequential(tmp_path_factory):
+    return isolated.main([*ISOLATED, "--out", str(tmp_path_factory.mktemp("sequential"))])
+
+
+@pytest.fixture(scope="module")
+def ray_cluster(tmp_path_factory):
+    """A local 2-CPU Ray cluster whose workers carry the crash hook for ("baseline", CRASH_SEED);
+    the hook is disarmed while its marker file exists."""
+    ray = pytest.importorskip("ray")
+    marker = tmp_path_factory.mktemp("ray") / "crashed"
+    ray.init(address="local", num_cpus=2, include_dashboard=False,
+             object_store_memory=parallel.LOCAL_OBJECT_STORE_BYTES,
+             runtime_env={"env_vars": {parallel.CRASH_KEY: repr(("baseline", CRASH_SEED)),
+                                       parallel.CRASH_MARKER: str(marker)}})
+    yield marker
+    ray.shutdown()
+
+
+def _on_ray(tmp_path):
+    return isolated.main([*ISOLATED, "--workers", "2", "--ray-address", "local", "--out", str(tmp_path)])
+
+
+def test_ray_cluster_of_two_workers_reproduces_the_sequential_metrics(ray_cluster, sequential, tmp_path):
+    ray_cluster.touch()
+    results = _on_ray(tmp_path)
+    assert results["complete"] and outcomes(results) == outcomes(sequential)
+    assert results["summary"]["baseline"]["pick_success_rate"] == sequential["summary"]["baseline"]["pick_success_rate"]
+
+
+def test_ray_worker_killed_mid_run_still_gives_complete_unduplicated_results(ray_cluster, sequential, tmp_path):
+    ray_cluster.unlink(missing_ok=True)
+    results = _on_ray(tmp_path)
+    assert ray_cluster.exists(), "the worker running the crash seed did not die"
+    assert results["runs_finished"] == 4 and outcomes(results) == outcomes(sequential)

@@ -1,0 +1,90 @@
+"""The RoManNet CLIs end to end on a tiny env: a training run killed with SIGKILL resumes from its
+last checkpoint; flags that contradict the stored run are refused; evaluation writes its report.
+Only the killed run is a subprocess; the rest call the scripts' `main` in this process (each
+fresh interpreter costs seconds of imports on shared cores)."""
+
+import contextlib
+import importlib.util
+import io
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+
+from drake_manip.checkpoint import load_checkpoint
+
+ROOT = Path(__file__).resolve().parents[2]
+TINY = ["--task", "clutter", "--num-objects", "2", "--object-set", "cubes", "--channels", "8", "--blocks", "1",
+        "--batch-size", "2", "--replay-capacity", "64", "--curve-window", "4"]
+ENV = {**os.environ, "DRAKE_ALLOW_NETWORK": "none"}
+
+
+def _script(name):
+    spec = importlib.util.spec_from_file_location(name, ROOT / "training" / f"{name}.py")
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
+
+train_cli, evaluate_cli = _script("train_romannet"), _script("evaluate_romannet")
+
+
+def _checkpoint_iteration(out: Path) -> int:
+    return load_checkpoint(out / "checkpoint.safetensors")["iteration"] if (out / "checkpoint.safetensors").exists() else 0
+
+
+@pytest.fixture(scope="module")
+def killed_and_resumed(tmp_path_factory):
+    out = tmp_path_factory.mktemp("cli") / "run"
+    proc = subprocess.Popen([sys.executable, str(ROOT / "training" / "train_romannet.py"), "--out", str(out),
+                             "--iterations", "40", "--checkpoint-every", "1", "--no-progress", *TINY],
+                            env=ENV, cwd=ROOT, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
+    deadline = time.monotonic() + 90
+    while _checkpoint_iteration(out) < 1:
+        assert proc.poll() is None, proc.stderr.read()
+        assert time.monotonic() < deadline, "no checkpoint within 90 s"
+        time.sleep(0.2)
+    os.kill(proc.pid, signal.SIGKILL)
+    proc.wait()
+    saved = _checkpoint_iteration(out)
+    printed = io.StringIO()
+    with contextlib.redirect_stdout(printed):
+        train_cli.main(["--out", str(out), "--iterations", str(saved + 2), "--resume", "--no-progress"])
+    return out, saved, printed.getvalue()
+
+
+def test_killed_run_resumes_from_its_last_checkpoint(killed_and_resumed):
+    out, saved, printed = killed_and_resumed
+    assert f"at iteration {saved}" in printed
+    state = load_checkpoint(out / "checkpoint.safetensors")
+    assert state["iteration"] == saved + 2 and len(state["history"]["success"]) == saved + 2
+    assert state["episodes_started"] >= 2  # the resumed run began a new episode
+    assert len(list(out.glob("replay-*.npz"))) == 1 and not list(out.glob("*.tmp"))
+    assert len((out / "learning_curve.csv").read_text().splitlines()) == saved + 3
+
+
+def test_resume_refuses_flags_that_contradict_the_stored_run(killed_and_resumed):
+    out, _, _ = killed_and_resumed
+    with pytest.raises(SystemExit, match="reward"):
+        train_cli.main(["--out", str(out), "--iterations", "99", "--resume", "--reward", "base"])
+    with pytest.raises(SystemExit, match="--resume"):
+        train_cli.main(["--out", str(out), "--iterations", "99"])
+
+
+def test_evaluation_reports_metrics_and_extends_the_model_card(killed_and_resumed, tmp_path, capsys):
+    out, _, _ = killed_and_resumed
+    report_path = tmp_path / "eval.json"
+    evaluate_cli.main(["--weights", str(out / "romannet.safetensors"), "--task", "clutter", "--num-objects", "2",
+                       "--object-set", "cubes", "--runs", "1", "--max-actions", "2", "--out", str(report_path),
+                       "--card"])
+    report = json.loads(report_path.read_text())
+    metrics = report["results"]["clutter"]
+    assert metrics["runs"] == 1 and 1 <= metrics["actions"] <= 2
+    assert set(metrics) >= {"completion_rate", "pick_success", "action_efficiency"}
+    assert "completion_rate" in capsys.readouterr().out
+    assert "## Evaluation: clutter" in (out / "romannet.md").read_text()
