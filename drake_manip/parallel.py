@@ -35,6 +35,13 @@ class WorkerDied(RuntimeError):
     (local processes) a pool that another episode's crash took down each time, all being re-run."""
 
 
+# Each Drake station a process builds keeps about 80 MB after it is dropped (measured with pydrake
+# 1.51.1: build_station in a loop grows the process by that much per build, gc notwithstanding).
+# Worker processes are therefore replaced after this many episodes, which bounds the growth; and
+# a long sequential run (workers unset) runs in one such recycled worker rather than in-process.
+TASKS_PER_WORKER = 10
+
+
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     """The flags `--workers` and `--ray-address` of every evaluation command, as `run_episodes` reads them."""
     parser.add_argument("--workers", type=int, default=None,
@@ -59,8 +66,8 @@ def run_episodes(fn: Callable[[Hashable], T], seeds: Iterable[Hashable], workers
     """`[fn(s) for s in seeds]`, computed `workers` at a time; `progress(seed, result)` is called in
     this process once per seed as each finishes (completion order), the list comes back in seed order.
 
-    Backends: no `ray_address` and `workers` 1 (the default): in this process, fn need not be
-    picklable. No `ray_address` and `workers` > 1: that many "spawn" processes (Drake and fork do not
+    Backends: no `ray_address` and `workers` 1: in this process, fn need not be picklable;
+    `workers` unset: the same for up to TASKS_PER_WORKER seeds, else one recycled worker process. No `ray_address` and `workers` > 1: that many "spawn" processes (Drake and fork do not
     mix). `ray_address`: Ray tasks, "local" starting a private cluster of `workers` CPUs (default all
     of this machine's), anything else passed to `ray.init(address=...)` ("auto", "host:6379");
     `workers` then caps the episodes in flight (default: the cluster's CPUs). A Ray connection already
@@ -80,8 +87,8 @@ def run_episodes(fn: Callable[[Hashable], T], seeds: Iterable[Hashable], workers
 
     if ray_address is not None:
         _run_ray(fn, seeds, workers, ray_address, max_retries, deliver)
-    elif (workers or 1) > 1:
-        _run_processes(fn, seeds, workers, max_retries, deliver, results)
+    elif (workers or 1) > 1 or (workers is None and len(seeds) > TASKS_PER_WORKER):
+        _run_processes(fn, seeds, workers or 1, max_retries, deliver, results)
     else:
         for seed in seeds:
             deliver(seed, fn(seed))
@@ -125,7 +132,8 @@ def _run_processes(fn, seeds, workers: int, max_retries: int, deliver, results: 
     while pending := [s for s in seeds if s not in results]:
         broken = []
         with ProcessPoolExecutor(min(workers, len(pending)), mp_context=context,
-                                 initializer=_init_process, initargs=(workers,)) as pool:
+                                 initializer=_init_process, initargs=(workers,),
+                                 max_tasks_per_child=TASKS_PER_WORKER) as pool:
             queue, in_flight = deque(pending), {}
             while (queue or in_flight) and not broken:
                 while queue and len(in_flight) < workers:

@@ -132,6 +132,8 @@ def _save_frame(station, context, attempt, out: Path) -> None:
 
 def _settings(args, objects_per_run: int, clutter: bool, out: Path) -> RunSettings:
     """Check the flags and read the files a run needs, here, before any worker starts."""
+    if args.meshcat or args.record:
+        args.workers = args.workers or 1  # one simulation at a time, in this process
     if (args.meshcat or args.record) and ((args.workers or 1) > 1 or args.ray_address):
         raise SystemExit("--meshcat and --record show one simulation at a time: "
                          "use them with --workers 1 and without --ray-address")
