@@ -113,6 +113,7 @@ class MotionPlanner:
         self.home_q = np.array(q0 if q0 is not None else self.arm.home_q, dtype=float)
         self.ik_solves = 0
         self.ik_time = 0.0
+        self._keyframe_seed = self.home_q
 
     # ---- kinematics -------------------------------------------------------------------------
     def _full_q(self, q_arm: np.ndarray) -> np.ndarray:
@@ -199,11 +200,22 @@ class MotionPlanner:
             raise PlanningError(f"request position/yaw must be finite, got {request.p_W}, {request.theta}")
         solves0, time0 = self.ik_solves, self.ik_time
         builder = getattr(self, f"_plan_{request.primitive}")
-        phases = builder(p, float(request.theta), np.asarray(q_now, dtype=float))
+        q_now = np.asarray(q_now, dtype=float)
+        # Keyframes are solved from the current configuration first, then from the arm's own home
+        # over the workspace: from the parked pose IK can land on a wrist branch whose straight
+        # approach or lift lines are not reachable.
+        for self._keyframe_seed in (q_now, np.asarray(self.arm.home_q, dtype=float)):
+            try:
+                phases = builder(p, float(request.theta), q_now)
+                break
+            except PlanningError:
+                if self._keyframe_seed is not q_now:
+                    raise
         return Plan(request, phases, self.ik_solves - solves0, self.ik_time - time0)
 
-    def _reach(self, p_WT, theta, q_seed, what: str, symmetric: bool = True) -> np.ndarray:
-        q = self.solve_pose(p_WT, theta, q_seed, symmetric=symmetric)
+    def _reach(self, p_WT, theta, q_now, what: str, symmetric: bool = True) -> np.ndarray:
+        """A keyframe q, seeded as `plan` chooses (q_now on the first try)."""
+        q = self.solve_pose(p_WT, theta, self._keyframe_seed, symmetric=symmetric)
         if q is None:
             raise PlanningError(f"{what}: no IK solution for the tool at {np.round(p_WT, 3).tolist()}"
                                 f" with yaw {np.degrees(theta):.0f} deg")

@@ -20,7 +20,7 @@ from drake_manip.evaluation.success import object_in_bin
 from drake_manip.grasp import RobotGrasp
 from drake_manip.primitives import run_primitive
 
-Policy = Callable[[object, object], RobotGrasp]
+Policy = Callable[[object, object], list[RobotGrasp]]  # candidates, best first
 BASKET_DROP_HEIGHT = 0.10
 
 
@@ -39,12 +39,12 @@ class Attempt:
     times: dict
 
 
-def grconvnet_policy(station, context) -> RobotGrasp:
-    """The best grasp of the station's GraspDetectorSystem (build it with a grasp_detector)."""
-    return station.diagram.GetOutputPort("grasp").Eval(context)
+def grconvnet_policy(station, context) -> list[RobotGrasp]:
+    """The station's GraspDetectorSystem grasps, best first (build it with a grasp_detector)."""
+    return station.diagram.GetOutputPort("grasps").Eval(context)
 
 
-def baseline_policy(station, context) -> RobotGrasp:
+def baseline_policy(station, context) -> list[RobotGrasp]:
     """Top-down grasp across the minor axis of the highest object's blob in the depth heightmap."""
     workspace = station.heightmap_workspace()
     color = station.diagram.GetOutputPort("color_image").Eval(context).data[:, :, :3]
@@ -62,8 +62,8 @@ def baseline_policy(station, context) -> RobotGrasp:
     minor = evecs[:, 0]
     p_W = workspace.pixel_to_world(center[1], center[0], float(hm[peak]))
     extent = np.ptp((pts - center) @ minor) * workspace.resolution
-    return RobotGrasp(p_RG=p_W, yaw=float(np.arctan2(minor[1], minor[0])), width=float(extent),
-                      quality=1.0)
+    return [RobotGrasp(p_RG=p_W, yaw=float(np.arctan2(minor[1], minor[0])), width=float(extent),
+                       quality=1.0)]
 
 
 POLICIES: dict[str, Policy] = {"grconvnet": grconvnet_policy, "baseline": baseline_policy}
@@ -101,16 +101,19 @@ def attempt_pick_and_place(station, simulator, policy: Policy, policy_name: str,
     times = {}
     t0 = time.perf_counter()
     try:
-        grasp = policy(station, context)
+        candidates = policy(station, context)
     except ValueError as e:
         times["detect"] = time.perf_counter() - t0
         return Attempt(run, index, policy_name, {}, f"no grasp: {e}", False, False, None, times)
     times["detect"] = time.perf_counter() - t0
+    t0 = time.perf_counter()
+    for grasp in candidates:  # the next candidate only when the arm cannot reach this one
+        pick = run_primitive(station, simulator, "pick", grasp.p_RG, grasp.yaw).result
+        if pick.status != "infeasible":
+            break
+    times["pick"] = time.perf_counter() - t0
     record = {"p_W": [round(float(v), 4) for v in grasp.p_RG], "yaw": round(float(grasp.yaw), 4),
               "width": round(float(grasp.width), 4), "quality": round(float(grasp.quality), 4)}
-    t0 = time.perf_counter()
-    pick = run_primitive(station, simulator, "pick", grasp.p_RG, grasp.yaw).result
-    times["pick"] = time.perf_counter() - t0
     if pick.grasped:
         t0 = time.perf_counter()
         floor = station.scenario.workspace.table_height + basket.wall
