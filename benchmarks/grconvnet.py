@@ -1,17 +1,17 @@
 """GR-ConvNet benchmark: inference latency per 224² RGB-D frame (batch 1) for each inference
 backend, and training throughput (samples/s, batch 8, v2 Ranger recipe) for k = 32 and k = 16.
 
-    python benchmarks/grconvnet.py [--channels 32] [--repeats 20] [--out benchmarks/results]
+    python benchmarks/grconvnet.py [--channels 32] [--repeats 20] [--threads N] [--out benchmarks/results]
 Baseline in the same run: plain eager fp32; the backends are timed in turn within each repeat, so
 that a load that comes and goes on the shared cores touches all of them alike. Build time
-(folding, export, compilation, first call) is reported apart from latency. CUDA rows when present.
+(folding, export, compilation, first call) is reported apart from latency; ``min_ms``, the frame
+least disturbed by other work, is the closest to what a quiet machine gives. CUDA rows when present.
 Target on 2 cores: <= 40 ms per frame for k = 32 (plain eager about 110 ms on a quiet machine).
 """
 
 from __future__ import annotations
 
 import argparse
-import importlib.util
 import os
 import sys
 import time
@@ -26,7 +26,12 @@ from _report import write_report  # noqa: E402
 
 from drake_manip.models.grconvnet import INPUT_SIZE, GRConvNet, compute_loss  # noqa: E402
 from drake_manip.models.grconvnet_training import make_optimizer  # noqa: E402
-from drake_manip.models.optimize import BACKENDS, optimize_for_inference, preferred_backend  # noqa: E402
+from drake_manip.models.optimize import (  # noqa: E402
+    BACKENDS,
+    onnx_available,
+    optimize_for_inference,
+    preferred_backend,
+)
 
 TRAIN_CHANNELS = (32, 16)
 TRAIN_BATCH = 8
@@ -39,7 +44,7 @@ def _devices() -> list[torch.device]:
 def _backends(device: torch.device) -> list[str]:
     """The concrete backends that can run on ``device`` here (eager first: the baseline)."""
     names = [b for b in BACKENDS if b != "auto"]
-    if device.type != "cpu" or importlib.util.find_spec("onnxruntime") is None:
+    if device.type != "cpu" or not onnx_available():
         names.remove("onnx")
     return names
 
@@ -89,7 +94,7 @@ def measure_latency(channels: int, repeats: int, device: torch.device) -> list[d
         if row["backend"] in runs:
             t = times[row["backend"]]
             error = (torch.cat(runs[row["backend"]](x), dim=1) - reference).abs().max()
-            row.update(median_ms=float(np.median(t)), p10_ms=float(np.percentile(t, 10)),
+            row.update(median_ms=float(np.median(t)), min_ms=float(np.min(t)), p10_ms=float(np.percentile(t, 10)),
                        p90_ms=float(np.percentile(t, 90)), vs_eager=eager_ms / float(np.median(t)),
                        max_abs_err=float(error), max_abs_out=float(reference.abs().max()))
     return rows
@@ -125,8 +130,11 @@ def main(argv=None) -> None:
     parser.add_argument("--channels", type=int, default=32, help="k of the inference model")
     parser.add_argument("--repeats", type=int, default=20, help="timed frames per backend")
     parser.add_argument("--train-steps", type=int, default=5, help="timed training steps per k (0: skip)")
+    parser.add_argument("--threads", type=int, help="intra-op threads of torch and ONNX Runtime (default: torch's)")
     parser.add_argument("--out", type=Path, default=Path("benchmarks/results"))
     args = parser.parse_args(argv)
+    if args.threads:
+        torch.set_num_threads(args.threads)
     load_before = os.getloadavg()
     rows = []
     for device in _devices():
@@ -136,19 +144,13 @@ def main(argv=None) -> None:
     notes = {
         "target": "<= 40 ms per frame for k = 32 on 2 CPU cores",
         "torch": torch.__version__, "threads": torch.get_num_threads(),
-        "onnxruntime": _version("onnxruntime"),
+        "onnxruntime": __import__("onnxruntime").__version__ if onnx_available() else None,
         "auto": {device.type: preferred_backend(device) for device in _devices()},
         "load_average_1_5_15_before": load_before, "load_average_1_5_15_after": os.getloadavg(),
         "cuda": torch.cuda.get_device_name() if torch.cuda.is_available() else None,
     }
     write_report("grconvnet", rows, args.out, notes)
     print(f"load average (1, 5, 15 min) before {load_before}, after {notes['load_average_1_5_15_after']}")
-
-
-def _version(package: str) -> str | None:
-    if importlib.util.find_spec(package) is None:
-        return None
-    return __import__(package).__version__
 
 
 if __name__ == "__main__":

@@ -19,6 +19,7 @@ from skimage.feature import peak_local_max
 
 from drake_manip.grasp import WIDTH_SCALE, ImageGrasp, wrap_angle
 from drake_manip.models.grconvnet import INPUT_SIZE, GRConvNet
+from drake_manip.models.optimize import BACKENDS, InferenceModel, optimize_for_inference
 
 #: Gaussian σ (pixels of the network grid) applied to Q and the angle (via cos 2Θ, sin 2Θ), and to W.
 SIGMA_Q_ANGLE = 2.0
@@ -196,6 +197,9 @@ class GraspDetector:
 
     ``device`` None picks CUDA when available, else CPU; the model is moved there and put in eval
     mode. ``width_scale`` must be the value the training labels used (see ``label_maps``).
+    ``optimize`` is a backend of :func:`~drake_manip.models.optimize.optimize_for_inference` (True
+    means "auto", False "eager"); it is built on the first prediction and again whenever the
+    model's weights have changed since, e.g. by further training.
     """
 
     def __init__(
@@ -204,12 +208,25 @@ class GraspDetector:
         device: str | torch.device | None = None,
         width_scale: float = WIDTH_SCALE,
         max_invalid_fraction: float = 0.5,
+        optimize: bool | str = "auto",
     ):
         _channels(model.in_channels)
         self.device = torch.device(device or ("cuda" if torch.cuda.is_available() else "cpu"))
         self.model = model.to(self.device).eval()
         self.width_scale = width_scale
         self.max_invalid_fraction = max_invalid_fraction
+        self.backend = {True: "auto", False: "eager"}.get(optimize, optimize)
+        if self.backend not in BACKENDS:
+            raise ValueError(f"unknown optimize {optimize!r}; choose True, False or one of {', '.join(BACKENDS)}")
+        self._inference, self._weights_seen = None, None
+
+    def _optimized(self) -> InferenceModel:
+        """The optimised network, rebuilt when a parameter or buffer was replaced or changed in
+        place (torch's version counters) since it was built."""
+        weights = [(id(t), t._version) for t in (*self.model.parameters(), *self.model.buffers())]
+        if weights != self._weights_seen:
+            self._inference, self._weights_seen = optimize_for_inference(self.model, self.backend), weights
+        return self._inference
 
     @staticmethod
     def _crop_window(shape: tuple[int, int], crop: Crop) -> CropWindow:
@@ -248,8 +265,7 @@ class GraspDetector:
     def predict(self, rgb: np.ndarray | None, depth: np.ndarray | None, crop: Crop = None) -> GraspPrediction:
         """Run the network and post-process its maps (Gaussian smoothing, angle decoding)."""
         x, window, depth_crop = self._prepare(rgb, depth, crop)
-        with torch.inference_mode():
-            maps = torch.cat(self.model(x), dim=1)[0].float().cpu().numpy()
+        maps = torch.cat(self._optimized()(x), dim=1)[0].float().cpu().numpy()
         q, angle, width = decode_maps(maps, self.width_scale)
         return GraspPrediction(q=q, angle=angle, width=width, depth=depth_crop, crop=window)
 
