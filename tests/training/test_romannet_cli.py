@@ -4,7 +4,6 @@ Only the killed run is a subprocess; the rest call the scripts' `main` in this p
 fresh interpreter costs seconds of imports on shared cores)."""
 
 import contextlib
-import importlib.util
 import io
 import json
 import os
@@ -24,22 +23,12 @@ TINY = ["--task", "clutter", "--num-objects", "2", "--object-set", "cubes", "--c
 ENV = {**os.environ, "DRAKE_ALLOW_NETWORK": "none"}
 
 
-def _script(name):
-    spec = importlib.util.spec_from_file_location(name, ROOT / "training" / f"{name}.py")
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
-    return module
-
-
-train_cli, evaluate_cli = _script("train_romannet"), _script("evaluate_romannet")
-
-
 def _checkpoint_iteration(out: Path) -> int:
     return load_checkpoint(out / "checkpoint.safetensors")["iteration"] if (out / "checkpoint.safetensors").exists() else 0
 
 
 @pytest.fixture(scope="module")
-def killed_and_resumed(tmp_path_factory):
+def killed_and_resumed(tmp_path_factory, script):
     out = tmp_path_factory.mktemp("cli") / "run"
     proc = subprocess.Popen([sys.executable, str(ROOT / "training" / "train_romannet.py"), "--out", str(out),
                              "--iterations", "40", "--checkpoint-every", "1", "--no-progress", *TINY],
@@ -54,7 +43,8 @@ def killed_and_resumed(tmp_path_factory):
     saved = _checkpoint_iteration(out)
     printed = io.StringIO()
     with contextlib.redirect_stdout(printed):
-        train_cli.main(["--out", str(out), "--iterations", str(saved + 2), "--resume", "--no-progress"])
+        script("training/train_romannet.py").main(["--out", str(out), "--iterations", str(saved + 2), "--resume",
+                                                   "--no-progress"])
     return out, saved, printed.getvalue()
 
 
@@ -68,18 +58,19 @@ def test_killed_run_resumes_from_its_last_checkpoint(killed_and_resumed):
     assert len((out / "learning_curve.csv").read_text().splitlines()) == saved + 3
 
 
-def test_resume_refuses_flags_that_contradict_the_stored_run(killed_and_resumed):
+def test_resume_refuses_flags_that_contradict_the_stored_run(killed_and_resumed, script):
     out, _, _ = killed_and_resumed
+    train_cli = script("training/train_romannet.py")
     with pytest.raises(SystemExit, match="reward"):
         train_cli.main(["--out", str(out), "--iterations", "99", "--resume", "--reward", "base"])
     with pytest.raises(SystemExit, match="--resume"):
         train_cli.main(["--out", str(out), "--iterations", "99"])
 
 
-def test_evaluation_reports_metrics_and_extends_the_model_card(killed_and_resumed, tmp_path, capsys):
+def test_evaluation_reports_metrics_and_extends_the_model_card(killed_and_resumed, tmp_path, capsys, script):
     out, _, _ = killed_and_resumed
     report_path = tmp_path / "eval.json"
-    evaluate_cli.main(["--weights", str(out / "romannet.safetensors"), "--task", "clutter", "--num-objects", "2",
+    script("training/evaluate_romannet.py").main(["--weights", str(out / "romannet.safetensors"), "--task", "clutter", "--num-objects", "2",
                        "--object-set", "cubes", "--runs", "1", "--max-actions", "2", "--out", str(report_path),
                        "--card"])
     report = json.loads(report_path.read_text())

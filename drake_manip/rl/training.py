@@ -1,0 +1,523 @@
+"""RoManNet's training loop (REFERENCE §6) over the task envs, with checkpoints that resume exactly.
+
+One iteration is one primitive in the env and one SGD step: choose an action (the explorer's draw,
+else the greedy argmax), execute it, compute the reward, store the transition, sample a batch from
+the rank-based replay (importance weights with its fixed β), learn, write the batch's |TD errors|
+back as priorities, and step the explorer with the TD loss (LAE follows it; ε-greedy decays).
+
+Actions are chosen among candidates (:func:`candidate_mask`), greedy and explored alike: holding
+an object, only a place; otherwise a pick on an occupied heightmap cell or a push starting on free
+table 2–6 cm from an object (the push starts at the cell's surface and sweeps 10 cm, so it can
+only move something it starts beside). The net's θ becomes the env's angle bin with
+:func:`angle_bin`; the executed (binned) θ is what is stored and learnt.
+
+Rewards (``reward``): ``base`` R = X; ``tp`` R_tp = W(Φ)·X·P; ``tpg`` R_tp spread over the Q label
+by the TPG kernel (``tp`` and ``base`` label the action pixel alone). P before an action is the
+previous step's progress, or 0 after a sub-task switch (suction: the bins swapped), where the new
+sub-task's progress starts. A transition is ``done`` only when the task finished: an episode cut
+short (10 failures in a row, the action cap) still has a future, so its targets bootstrap.
+
+Checkpoints (every ``checkpoint_every`` iterations and at the end, all atomic) in ``out``:
+``checkpoint.safetensors`` (config, iteration, episode counter, model and optimiser, explorer,
+numpy Generator and torch RNG states, per-iteration history, finished episodes, the name of the
+replay file), ``replay-NNNNNN.npz`` (the buffer, written before the checkpoint that names it; older
+ones are deleted after), ``romannet.safetensors`` with its model card ``romannet.md``,
+``learning_curve.csv`` / ``.png``, and TensorBoard events in ``tensorboard/``. A killed run
+resumed with :meth:`Trainer.resume` continues from the last checkpoint's iteration with its exact
+learner and RNG state, having lost at most one interval; the env cannot be restored mid-episode,
+so a resumed run starts a new episode (the next of the seeded sequence) and the interrupted one is
+left out of the episode statistics. A step whose simulation fails (Drake raises) is handled alike:
+dropped, its episode abandoned, the failure recorded (``sim_failures``).
+"""
+
+from __future__ import annotations
+
+import csv
+import dataclasses as dc
+import math
+import os
+import shlex
+import sys
+from pathlib import Path
+from typing import Mapping
+
+import numpy as np
+import torch
+from scipy import ndimage
+
+from drake_manip.checkpoint import load_checkpoint, save_checkpoint
+from drake_manip.envs import BlockStacking, ChallengingArrangements, ClutterRemoval, PrimitiveEnv, SuctionBinPicking
+from drake_manip.envs.base import FREE_HEIGHT, N_ANGLES
+from drake_manip.evaluation.rl_metrics import EpisodeLog, ideal_actions, learning_curve, summarize
+from drake_manip.models.romannet import PRIMITIVES, RoManNet, save_romannet
+from drake_manip.rl.agent import Action, Agent
+from drake_manip.rl.exploration import EpsilonGreedy, LossAdjustedExploration
+from drake_manip.rl.replay import RankBasedReplay, Transition
+from drake_manip.rl.reward import GaussianSpread, Outcome, baseline_reward, tpg_reward
+
+TASKS = ("clutter", "arrangements", "stacking", "suction")
+REWARDS = ("base", "tp", "tpg")
+EXPLORATIONS = ("egreedy", "lae")
+NETWORKS = ("romannet", "pac")
+
+CHECKPOINT = "checkpoint.safetensors"
+WEIGHTS = "romannet.safetensors"
+CURVE_CSV = "learning_curve.csv"
+CURVE_PNG = "learning_curve.png"
+#: Push candidates start on free table this far (m) from the nearest occupied cell.
+PUSH_MIN_CLEARANCE = 0.02
+PUSH_REACH = 0.06
+#: The TrainConfig fields that set up each task's env (recorded in model cards).
+TASK_SETTINGS = {"clutter": ("num_objects", "object_set"), "arrangements": ("case",),
+                 "stacking": ("goal_height", "num_objects"), "suction": ("num_objects", "object_set")}
+#: Simulation failures in a row (no completed iteration between them) that stop a run.
+MAX_SIM_FAILURES = 3
+#: Seed streams of :func:`episode_seed`, so test scenes differ from training scenes.
+TRAIN_STREAM, EVAL_STREAM = 0, 1
+
+
+@dc.dataclass
+class TrainConfig:
+    """What defines a training run (stored in its checkpoint; a resumed run keeps it).
+
+    ``num_objects`` is the clutter objects / stacking cubes / suction items (arrangements: set by
+    ``case``); ``object_set`` None keeps the env's default; ``max_actions`` None the env's cap.
+    """
+
+    task: str = "clutter"
+    reward: str = "tpg"
+    exploration: str = "lae"
+    network: str = "romannet"
+    seed: int = 0
+    num_objects: int = 10
+    object_set: str | None = None
+    case: int = 1
+    goal_height: int = 4
+    max_actions: int | None = None
+    channels: int = 16
+    blocks: int = 2
+    batch_size: int = 4
+    replay_capacity: int = 2500
+    curve_window: int = 50
+
+    def __post_init__(self) -> None:
+        for name, allowed in (("task", TASKS), ("reward", REWARDS), ("exploration", EXPLORATIONS), ("network", NETWORKS)):
+            if getattr(self, name) not in allowed:
+                raise ValueError(f"{name} must be one of {allowed}, got {getattr(self, name)!r}")
+        if min(self.batch_size, self.replay_capacity, self.curve_window, self.num_objects) < 1:
+            raise ValueError("batch_size, replay_capacity, curve_window and num_objects must be positive")
+
+
+def make_env(task: str, *, num_objects: int = 10, object_set: str | None = None, case: int = 1,
+             goal_height: int = 4, max_actions: int | None = None, object_seed: int = 0) -> PrimitiveEnv:
+    """The env of a task (see :data:`TASKS`) with the given size settings."""
+    objects = {} if object_set is None else {"object_set": object_set}
+    if task == "clutter":
+        return ClutterRemoval(num_objects, object_seed=object_seed, max_actions=max_actions, **objects)
+    if task == "arrangements":
+        return ChallengingArrangements(case, max_actions=max_actions)
+    if task == "stacking":
+        return BlockStacking(goal_height, num_objects, max_actions=max_actions)
+    if task == "suction":
+        return SuctionBinPicking(num_objects, object_seed=object_seed, max_actions=max_actions, **objects)
+    raise ValueError(f"unknown task {task!r}; expected one of {TASKS}")
+
+
+def episode_ideal(task: str, env: PrimitiveEnv, reset_info: dict) -> int:
+    """Ideal action count of the episode that `env.reset` just started."""
+    return ideal_actions(task, objects=reset_info["objects_total"], goal_height=getattr(env, "goal_height", 0),
+                         transfers=getattr(env, "transfers", 1))
+
+
+def episode_seed(seed: int, index: int, stream: int = TRAIN_STREAM) -> int:
+    """The env seed of episode `index` of a run seeded `seed` (independent per stream)."""
+    return int(np.random.SeedSequence([seed, stream, index]).generate_state(1)[0])
+
+
+def angle_bin(primitive: str, theta: float, n_angles: int = N_ANGLES) -> int:
+    """The env's angle bin nearest θ (rad): pick/place bins span [0, π), push bins [0, 2π)."""
+    period = 2 * math.pi if primitive == "push" else math.pi
+    return int(round((theta % period) / (period / n_angles))) % n_angles
+
+
+def candidate_mask(depth: np.ndarray, holding: bool, resolution: float) -> np.ndarray:
+    """3×H×W bool (PRIMITIVES order) of the actions worth considering (module docstring).
+
+    With nothing visible, push and pick may go anywhere (the env skips them as failed attempts).
+    """
+    mask = np.zeros((len(PRIMITIVES), *depth.shape), bool)
+    if holding:
+        mask[PRIMITIVES.index("place")] = True
+        return mask
+    occupied = depth > FREE_HEIGHT
+    if not occupied.any():
+        mask[[PRIMITIVES.index("push"), PRIMITIVES.index("pick")]] = True
+        return mask
+    clearance = ndimage.distance_transform_edt(~occupied) * resolution
+    mask[PRIMITIVES.index("push")] = (clearance >= PUSH_MIN_CLEARANCE) & (clearance <= PUSH_REACH)
+    mask[PRIMITIVES.index("pick")] = occupied
+    return mask
+
+
+def step_reward(kind: str, info: dict, progress_before: float) -> float:
+    """The reward of the step that returned `info` (kinds in :data:`REWARDS`); a progress reversal
+    earns nothing under the task-progress rewards."""
+    outcome = Outcome(info["primitive"], info["success"], progress_before, info["progress"])
+    if kind == "base":
+        return baseline_reward(outcome)
+    return 0.0 if info["progress_reversal"] else tpg_reward(outcome)
+
+
+def progress_reference(info: dict) -> float:
+    """Progress the next step's reward compares against: 0 when a new sub-task began (bins swapped)."""
+    return 0.0 if info.get("bins_swapped") else float(info["progress"])
+
+
+def act_and_step(env: PrimitiveEnv, agent: Agent, obs: dict, info: dict, prev_q: np.ndarray | None = None,
+                 explorer=None, rng: np.random.Generator | None = None):
+    """Choose an action among the candidates of (`obs`, `info`) and execute it in `env`.
+
+    Returns (the agent's :class:`Action`, next observation, terminated, truncated, next info).
+    """
+    mask = candidate_mask(obs["depth"], bool(info["objects_held"]), env.obs_workspace.resolution)
+    action = agent.act((obs["color"], obs["depth"]), prev_q, explorer, rng, mask)
+    env_action = [PRIMITIVES.index(action.primitive), action.row, action.col,
+                  angle_bin(action.primitive, action.theta, env.n_angles)]
+    next_obs, _, terminated, truncated, next_info = env.step(env_action)
+    return action, next_obs, terminated, truncated, next_info
+
+
+def next_prev_q(agent: Agent, action: Action) -> np.ndarray | None:
+    """PAC-RoManNet's previous-action input for the next step (None for plain RoManNet)."""
+    return action.q_map if agent.model.pac else None
+
+
+def run_greedy_episode(env: PrimitiveEnv, agent: Agent, task: str, seed: int) -> EpisodeLog:
+    """One test run: reset with `seed`, act greedily until the episode ends, log every step."""
+    obs, info = env.reset(seed=seed)
+    log = EpisodeLog(episode_ideal(task, env, info))
+    prev_q, done = None, False
+    while not done:
+        action, obs, terminated, truncated, info = act_and_step(env, agent, obs, info, prev_q)
+        prev_q = next_prev_q(agent, action)
+        log.record(info["primitive"], info["success"], info["done_reason"])
+        done = terminated or truncated
+    return log
+
+
+# ---- model cards ------------------------------------------------------------------------------
+def _cell(value) -> str:
+    if isinstance(value, float):
+        return "n/a" if math.isnan(value) else f"{value:.4g}"
+    return str(value)
+
+
+def metrics_table(metrics: Mapping[str, Mapping[str, object]]) -> str:
+    """A markdown table with a row per section of `metrics` and a column per metric name."""
+    columns = list(dict.fromkeys(k for row in metrics.values() for k in row))
+    lines = ["| | " + " | ".join(columns) + " |", "|---" * (len(columns) + 1) + "|"]
+    lines += [f"| {name} | " + " | ".join(_cell(row.get(c, "")) for c in columns) + " |" for name, row in metrics.items()]
+    return "\n".join(lines)
+
+
+def card_path(weights: str | os.PathLike) -> Path:
+    """The model card beside a weights file: same name, ``.md``."""
+    return Path(weights).with_suffix(".md")
+
+
+def write_model_card(weights: str | os.PathLike, *, command: str, environment: Mapping[str, object], seed: int,
+                     iterations: int, metrics: Mapping[str, Mapping[str, object]], notes: str = "") -> Path:
+    """Write the markdown model card of `weights`: how it was made (command, env, seed, iterations)
+    and what was measured (`metrics`: section → metric → value). Returns the card's path."""
+    path = card_path(weights)
+    env_lines = "\n".join(f"- {k}: {v}" for k, v in environment.items())
+    text = (f"# RoManNet weights `{Path(weights).name}`\n\n"
+            f"Written with `drake_manip.models.romannet.save_romannet` (architecture in the file's metadata).\n\n"
+            f"## Command\n\n```\n{command}\n```\n\n## Data / environment\n\n{env_lines}\n\n"
+            f"## Training\n\n- seed: {seed}\n- iterations: {iterations}\n\n"
+            f"## Metrics measured\n\n{metrics_table(metrics)}\n")
+    if notes:
+        text += f"\n{notes}\n"
+    tmp = path.with_name(path.name + ".tmp")
+    tmp.write_text(text)
+    os.replace(tmp, path)
+    return path
+
+
+def append_card_section(card: str | os.PathLike, title: str, command: str,
+                        metrics: Mapping[str, Mapping[str, object]]) -> Path:
+    """Add a section (e.g. an evaluation's results, with the command that produced them) to a card."""
+    card = Path(card)
+    with open(card, "a") as f:
+        f.write(f"\n## {title}\n\n```\n{command}\n```\n\n{metrics_table(metrics)}\n")
+    return card
+
+
+def command_line() -> str:
+    """This process's command line, shell-quoted, for model cards."""
+    return shlex.join([Path(sys.executable).name, *sys.argv])
+
+
+# ---- the trainer -----------------------------------------------------------------------------
+class Trainer:
+    """Trains a RoManNet on one task env; writes everything to `out` (module docstring).
+
+    Seeds torch's global RNG with the config's seed (the nets' initial weights). `device` None uses
+    CUDA when present; `threads` sets torch's CPU threads (1: on shared cores, thread contention
+    costs more than it gives). `command` is recorded in the model card, after those of the run's
+    earlier sessions when resumed.
+    """
+
+    HISTORY = ("primitive", "success", "reward", "loss", "td_loss", "exploration_rate", "explored", "completed_ideal")
+
+    def __init__(self, config: TrainConfig, out: str | os.PathLike, *, device: str | None = None,
+                 threads: int = 1, command: str | None = None):
+        torch.set_num_threads(threads)
+        torch.manual_seed(config.seed)
+        self.config, self.out = config, Path(out)
+        self.commands = [command or command_line()]
+        self.env = make_env(config.task, num_objects=config.num_objects, object_set=config.object_set,
+                            case=config.case, goal_height=config.goal_height, max_actions=config.max_actions,
+                            object_seed=config.seed)
+        model = RoManNet(config.channels, pac=config.network == "pac", blocks=config.blocks,
+                         input_size=self.env.obs_workspace.shape[0])
+        self.agent = Agent(model, device, spread=GaussianSpread() if config.reward == "tpg" else None)
+        self.replay = RankBasedReplay(config.replay_capacity, shape=self.env.obs_workspace.shape, with_prev_q=model.pac)
+        self.explorer = LossAdjustedExploration() if config.exploration == "lae" else EpsilonGreedy()
+        self.rng = np.random.default_rng(config.seed)
+        self.iteration = 0
+        self.episodes_started = 0
+        self.history: dict[str, list] = {k: [] for k in self.HISTORY}
+        self.episodes: list[EpisodeLog] = []  # finished episodes
+        self.sim_failures: list[dict] = []  # dropped steps: iteration, episode index, Drake's message
+        self._episode: EpisodeLog | None = None
+        self._obs = self._info = self._prev_q = None
+        self._progress = 0.0
+        self._writer = None
+
+    # ---- one iteration ------------------------------------------------------------------------
+    def _start_episode(self) -> None:
+        self._obs, self._info = self.env.reset(seed=episode_seed(self.config.seed, self.episodes_started))
+        self.episodes_started += 1
+        self._episode = EpisodeLog(episode_ideal(self.config.task, self.env, self._info))
+        self._prev_q, self._progress = None, progress_reference(self._info)
+
+    def step(self) -> dict | None:
+        """Run one training iteration; return what it did (the history entry plus the step's info),
+        or None if the simulation failed and the step was dropped (:meth:`_drop_failed_step`)."""
+        if self._obs is None:
+            self._start_episode()
+        obs, prev_q = self._obs, self._prev_q
+        rate = self.explorer.rate
+        try:
+            action, next_obs, terminated, truncated, info = act_and_step(
+                self.env, self.agent, obs, self._info, prev_q, self.explorer, self.rng)
+        except RuntimeError as error:
+            self._drop_failed_step(error)
+            return None
+        reward = step_reward(self.config.reward, info, self._progress)
+        if self.agent.model.pac and prev_q is None:
+            prev_q = np.zeros(obs["depth"].shape, np.float32)  # what the net saw: no previous action
+        self.replay.add(Transition(obs["color"], obs["depth"], action.primitive, action.row, action.col, info["theta"],
+                                   reward, next_obs["color"], next_obs["depth"], bool(terminated), prev_q))
+        batch = self.replay.sample(min(self.config.batch_size, len(self.replay)), self.rng)
+        learned = self.agent.learn(batch)
+        self.replay.update_priorities(batch.indices, learned.td_errors)
+        self.explorer.step(learned.td_loss)
+
+        self.iteration += 1
+        self._episode.record(info["primitive"], info["success"], info["done_reason"])
+        ended = terminated or truncated
+        entry = {"primitive": PRIMITIVES.index(action.primitive), "success": bool(info["success"]), "reward": reward,
+                 "loss": learned.loss, "td_loss": learned.td_loss, "exploration_rate": rate,
+                 "explored": action.explored,
+                 "completed_ideal": self._episode.ideal_actions if ended and self._episode.completed else 0}
+        for k, v in entry.items():
+            self.history[k].append(v)
+        finished = self._episode if ended else None
+        if ended:
+            self.episodes.append(self._episode)
+            self._obs = self._info = self._episode = None
+        else:
+            self._obs, self._info = next_obs, info
+            self._prev_q, self._progress = next_prev_q(self.agent, action), progress_reference(info)
+        self._log(entry, finished)
+        return {**entry, "info": info, "episode_finished": finished}
+
+    def _drop_failed_step(self, error: RuntimeError) -> None:
+        """Drake raised mid-primitive (seen: non-finite poses after the contact solve diverged). The
+        env's state is lost, so the step is dropped and its episode abandoned, as at a resume; the
+        next step resets the env. The failure is recorded; MAX_SIM_FAILURES in a row re-raise."""
+        self.sim_failures.append({"iteration": self.iteration, "episode": self.episodes_started - 1,
+                                  "message": str(error)})
+        self._obs = self._info = self._episode = self._prev_q = None
+        if sum(f["iteration"] == self.iteration for f in self.sim_failures) >= MAX_SIM_FAILURES:
+            raise RuntimeError(f"the simulation failed {MAX_SIM_FAILURES} times in a row at iteration "
+                               f"{self.iteration}") from error
+
+    def rolling(self) -> tuple[float, float]:
+        """Action success and action efficiency over the last `curve_window` iterations."""
+        w = self.config.curve_window
+        success, efficiency = learning_curve(self.history["success"][-w:], self.history["completed_ideal"][-w:], w)
+        return float(success[-1]), float(efficiency[-1])
+
+    def _log(self, entry: dict, finished: EpisodeLog | None) -> None:
+        if self._writer is None:
+            return
+        it, add = self.iteration, self._writer.add_scalar
+        for k in ("reward", "loss", "td_loss", "exploration_rate", "explored"):
+            add(f"train/{k}", float(entry[k]), it)
+        success, efficiency = self.rolling()
+        add("train/action_success", float(entry["success"]), it)
+        add("train/action_success_rolling", success, it)
+        add("train/action_efficiency_rolling", efficiency, it)
+        if finished is not None:
+            stats = summarize([finished])
+            add("episode/completed", float(finished.completed), it)
+            add("episode/actions", float(finished.actions), it)
+            for k in ("action_efficiency", "pick_success"):
+                if not math.isnan(stats[k]):
+                    add(f"episode/{k}", stats[k], it)
+
+    # ---- running, saving, resuming -------------------------------------------------------------
+    def run(self, iterations: int, *, checkpoint_every: int = 25, progress: bool = True) -> dict:
+        """Train until `iterations` iterations in all (counting those before a resume), with a
+        checkpoint every `checkpoint_every` and at the end; return :meth:`summary`."""
+        from torch.utils.tensorboard import SummaryWriter
+        from tqdm import tqdm
+
+        if checkpoint_every < 1:
+            raise ValueError(f"checkpoint_every must be positive, got {checkpoint_every}")
+        # purge_step drops events a killed run logged after its last checkpoint.
+        self._writer = SummaryWriter(str(self.out / "tensorboard"), purge_step=self.iteration + 1 if self.iteration else None)
+        bar = tqdm(total=iterations, initial=self.iteration, disable=not progress, desc="RoManNet", mininterval=5.0)
+        try:
+            while self.iteration < iterations:
+                done = self.step()
+                if done is None:
+                    failure = self.sim_failures[-1]
+                    bar.write(f"simulation failed in episode {failure['episode']} (seed "
+                              f"{episode_seed(self.config.seed, failure['episode'])}): {failure['message']}; "
+                              f"step dropped, a new episode starts")
+                    continue
+                bar.update(1)
+                if progress:
+                    success, efficiency = self.rolling()
+                    bar.write(f"iter {self.iteration} {done['info']['primitive']} X={int(done['success'])} "
+                              f"R={done['reward']:.3f} loss={done['loss']:.4f} E={done['exploration_rate']:.3f} "
+                              f"success~{success:.2f} efficiency~{efficiency:.2f}")
+                    if done["episode_finished"] is not None:
+                        bar.write(f"episode {len(self.episodes)} ended ({done['info']['done_reason']}) after "
+                                  f"{done['episode_finished'].actions} actions")
+                if self.iteration % checkpoint_every == 0 or self.iteration == iterations:
+                    self.save()
+        finally:
+            bar.close()
+            self._writer.close()
+            self._writer = None
+        return self.summary()
+
+    def summary(self) -> dict:
+        """Metrics so far: :func:`summarize` of the finished episodes, and the action success and
+        efficiency over the last `curve_window` iterations (``rolling_*``)."""
+        success, efficiency = self.rolling() if self.iteration else (math.nan, math.nan)
+        return {**summarize(self.episodes), "rolling_action_success": success, "rolling_action_efficiency": efficiency,
+                "sim_failures": len(self.sim_failures)}
+
+    def state_dict(self) -> dict:
+        """Everything of the learner and the run but the replay buffer (saved on its own)."""
+        return {
+            "config": dc.asdict(self.config), "iteration": self.iteration, "episodes_started": self.episodes_started,
+            "agent": self.agent.state_dict(), "explorer": self.explorer.state_dict(),
+            "numpy_rng": self.rng.bit_generator.state, "torch_rng": torch.get_rng_state(),
+            "cuda_rng": torch.cuda.get_rng_state_all() if torch.cuda.is_available() else [],
+            "history": {k: np.asarray(v) for k, v in self.history.items()},
+            "episodes": [e.to_dict() for e in self.episodes], "commands": self.commands,
+            "sim_failures": self.sim_failures,
+        }
+
+    def load_state_dict(self, state: dict) -> None:
+        """Restore a :meth:`state_dict`; the next :meth:`step` starts a new episode."""
+        if TrainConfig(**state["config"]) != self.config:
+            raise ValueError(f"checkpoint is of a run with config {state['config']}, this one is {dc.asdict(self.config)}")
+        self.iteration, self.episodes_started = int(state["iteration"]), int(state["episodes_started"])
+        self.agent.load_state_dict(state["agent"])
+        self.explorer.load_state_dict(state["explorer"])
+        self.rng.bit_generator.state = state["numpy_rng"]
+        torch.set_rng_state(state["torch_rng"])
+        if state["cuda_rng"] and torch.cuda.is_available():
+            torch.cuda.set_rng_state_all(state["cuda_rng"])
+        self.history = {k: np.asarray(state["history"][k]).tolist() for k in self.HISTORY}
+        self.episodes = [EpisodeLog.from_dict(e) for e in state["episodes"]]
+        self.commands = [*state["commands"], self.commands[-1]]
+        self.sim_failures = list(state["sim_failures"])
+        self._obs = self._info = self._episode = self._prev_q = None
+
+    def save(self) -> Path:
+        """Write the checkpoint set (module docstring), replay first, atomically; return the checkpoint path."""
+        self.out.mkdir(parents=True, exist_ok=True)
+        replay_name = f"replay-{self.iteration:06d}.npz"
+        tmp = self.out / (replay_name + ".tmp")
+        self.replay.save(tmp)
+        os.replace(tmp, self.out / replay_name)
+        path = save_checkpoint(self.out / CHECKPOINT, {**self.state_dict(), "replay_file": replay_name})
+        for old in self.out.glob("replay-*.npz"):
+            if old.name != replay_name:
+                old.unlink()
+        self.write_curves()
+        weights = save_romannet(self.agent.model, self.out / WEIGHTS, metadata={
+            "task": self.config.task, "iterations": str(self.iteration), "seed": str(self.config.seed),
+            "reward": self.config.reward, "exploration": self.config.exploration})
+        config = dc.asdict(self.config)
+        environment = {"env": type(self.env).__name__, **{k: config[k] for k in TASK_SETTINGS[self.config.task]},
+                       "max_actions": self.env.max_actions,
+                       "learning": f"reward {self.config.reward}, exploration {self.config.exploration}, "
+                                   f"network {self.config.network}, batch {self.config.batch_size}"}
+        if "object_set" in environment:  # the set the env used (None in the config: its default)
+            environment["object_set"] = self.env.station.scenario.objects.set
+        write_model_card(weights, command="\n".join(self.commands), environment=environment, seed=self.config.seed,
+                         iterations=self.iteration,
+                         metrics={f"training (rolling: last {self.config.curve_window} iterations)": self.summary()})
+        return path
+
+    def write_curves(self) -> None:
+        """`learning_curve.csv` and its plot (action success and efficiency against iterations)."""
+        import matplotlib
+
+        matplotlib.use("Agg")
+        import matplotlib.pyplot as plt
+
+        success, efficiency = learning_curve(self.history["success"], self.history["completed_ideal"],
+                                             self.config.curve_window)
+        iterations = np.arange(1, len(success) + 1)
+        tmp = self.out / (CURVE_CSV + ".tmp")
+        with open(tmp, "w", newline="") as f:
+            writer = csv.writer(f)
+            writer.writerow(["iteration", "action_success", "action_efficiency"])
+            writer.writerows(zip(iterations.tolist(), np.round(success, 6).tolist(), np.round(efficiency, 6).tolist()))
+        os.replace(tmp, self.out / CURVE_CSV)
+        fig, ax = plt.subplots(figsize=(6, 4))
+        ax.plot(iterations, success, label="action success")
+        ax.plot(iterations, efficiency, label="action efficiency")
+        ax.set(xlabel="training iteration", ylabel=f"rolling mean over {self.config.curve_window} iterations",
+               ylim=(0, 1.05), title=f"RoManNet, {self.config.task} ({self.config.reward}, {self.config.exploration})")
+        ax.grid(alpha=0.3)
+        ax.legend(loc="lower right")
+        fig.tight_layout()
+        tmp = self.out / ("tmp-" + CURVE_PNG)
+        fig.savefig(tmp, dpi=100)
+        plt.close(fig)
+        os.replace(tmp, self.out / CURVE_PNG)
+
+    @classmethod
+    def resume(cls, out: str | os.PathLike, **kwargs) -> Trainer:
+        """A trainer restored from the checkpoint in `out` (keyword arguments as for the constructor)."""
+        out = Path(out)
+        state = load_checkpoint(out / CHECKPOINT)
+        trainer = cls(TrainConfig(**state["config"]), out, **kwargs)
+        trainer.load_state_dict(state)
+        trainer.replay = RankBasedReplay.load(out / state["replay_file"])
+        return trainer
+
+    def close(self) -> None:
+        self.env.close()

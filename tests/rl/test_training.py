@@ -1,0 +1,178 @@
+"""RoManNet training loop on a tiny ClutterRemoval (2 cubes, small nets): outputs, checkpoints,
+exact restoration of the learner and RNG state on resume, and the helpers of one iteration."""
+
+import copy
+import math
+import os
+import shutil
+
+os.environ.setdefault("DRAKE_ALLOW_NETWORK", "none")
+
+import numpy as np
+import pytest
+import torch
+
+from drake_manip.checkpoint import load_checkpoint
+from drake_manip.models.romannet import PRIMITIVES, load_romannet
+from drake_manip.rl.training import (
+    CHECKPOINT, CURVE_CSV, CURVE_PNG, WEIGHTS, TrainConfig, Trainer, angle_bin, candidate_mask, card_path,
+    episode_seed, progress_reference, step_reward,
+)
+
+TINY = TrainConfig(num_objects=2, object_set="cubes", channels=8, blocks=1, batch_size=2, replay_capacity=64,
+                   curve_window=4)
+PUSH, PICK, PLACE = (PRIMITIVES.index(p) for p in ("push", "pick", "place"))
+
+
+@pytest.fixture(scope="module")
+def runs(tmp_path_factory):
+    """A run killed after its checkpoint at iteration 3 (a copy of `out` taken then, with the
+    in-memory state at that moment) that then goes on, uninterrupted, to iteration 6."""
+    out = tmp_path_factory.mktemp("run")
+    trainer = Trainer(TINY, out, command="pytest")
+    trainer.run(3, checkpoint_every=3, progress=False)
+    killed = tmp_path_factory.mktemp("killed") / "out"
+    shutil.copytree(out, killed)
+    at_3 = {"state": trainer.state_dict(), "replay": {k: np.copy(v) for k, v in trainer.replay.state_dict().items()}}
+    resumed = Trainer.resume(killed, command="pytest")
+    restored = {"state": resumed.state_dict(), "replay": resumed.replay.state_dict()}  # torch's RNG is global: read it now
+    probe = resumed.env.reset(seed=123)  # one scene both learners decide on
+    decisions = [_decide(t.agent, t.explorer, t.rng, probe, t.env) for t in (trainer, resumed)]
+    trainer.run(6, checkpoint_every=3, progress=False)
+    yield {"out": out, "trainer": trainer, "at_3": at_3, "resumed": resumed, "restored": restored,
+           "decisions": decisions}
+    trainer.close()
+    resumed.close()
+
+
+def _decide(agent, explorer, rng, probe, env):
+    """The action a learner chooses on `probe`, drawing from copies of its explorer and RNG."""
+    obs, info = probe
+    mask = candidate_mask(obs["depth"], bool(info["objects_held"]), env.obs_workspace.resolution)
+    return agent.act((obs["color"], obs["depth"]), None, copy.deepcopy(explorer), copy.deepcopy(rng), mask)
+
+
+def _assert_same(a, b, path="state"):
+    if isinstance(a, dict):
+        assert a.keys() == b.keys(), path
+        for k in a:
+            _assert_same(a[k], b[k], f"{path}/{k}")
+    elif isinstance(a, (list, tuple)):
+        assert len(a) == len(b), path
+        for i, (x, y) in enumerate(zip(a, b)):
+            _assert_same(x, y, f"{path}/{i}")
+    elif isinstance(a, torch.Tensor):
+        assert torch.equal(a, b), path
+    elif isinstance(a, np.ndarray):
+        np.testing.assert_array_equal(a, b, err_msg=path)
+    else:
+        assert a == b, path
+
+
+def test_run_writes_checkpoint_weights_card_and_curves(runs):
+    out, trainer = runs["out"], runs["trainer"]
+    assert trainer.iteration == 6 and len(trainer.replay) == 6
+    state = load_checkpoint(out / CHECKPOINT)
+    assert state["iteration"] == 6 and state["replay_file"] == "replay-000006.npz"
+    assert sorted(p.name for p in out.glob("replay-*.npz")) == ["replay-000006.npz"]  # older ones removed
+    assert load_romannet(out / WEIGHTS).config["channels"] == 8
+    card = card_path(out / WEIGHTS).read_text()
+    assert "pytest" in card and "iterations: 6" in card and "ClutterRemoval" in card
+    rows = (out / CURVE_CSV).read_text().splitlines()
+    assert rows[0] == "iteration,action_success,action_efficiency" and len(rows) == 7
+    assert (out / CURVE_PNG).stat().st_size > 0
+    assert any((out / "tensorboard").iterdir())
+    h = trainer.history
+    assert all(len(v) == 6 for v in h.values())
+    assert all(math.isfinite(x) for x in h["loss"] + h["td_loss"])
+
+
+def test_resume_restores_learner_replay_and_rng_state_exactly(runs):
+    at_3, restored = runs["at_3"], runs["restored"]
+    state = restored["state"]
+    for key in ("config", "iteration", "episodes_started", "agent", "explorer", "numpy_rng", "torch_rng",
+                "history", "episodes", "sim_failures"):
+        _assert_same(state[key], at_3["state"][key], key)
+    _assert_same(restored["replay"], at_3["replay"], "replay")
+    assert state["iteration"] == 3 and restored["replay"]["size"] == 3
+    assert state["agent"]["optimizer"]["state"]  # momentum buffers came back too
+    assert state["commands"] == ["pytest", "pytest"]  # the first session's command, then the resume's
+
+
+def test_resumed_run_chooses_the_same_next_action_as_the_uninterrupted_one(runs):
+    uninterrupted, resumed = runs["decisions"]
+    assert (uninterrupted.primitive, uninterrupted.row, uninterrupted.col, uninterrupted.explored) == \
+        (resumed.primitive, resumed.row, resumed.col, resumed.explored)
+    assert uninterrupted.theta == resumed.theta and uninterrupted.q == resumed.q
+    np.testing.assert_array_equal(uninterrupted.q_map, resumed.q_map)
+
+
+def test_resumed_run_continues_in_a_new_episode(runs):
+    resumed, at_3 = runs["resumed"], runs["at_3"]["state"]
+    resumed.step()
+    assert resumed.iteration == 4 and len(resumed.replay) == 4
+    assert resumed.episodes_started == at_3["episodes_started"] + 1
+
+
+def test_a_failed_simulation_drops_the_step_and_abandons_the_episode(runs, monkeypatch):
+    resumed = runs["resumed"]
+    iteration, started, replay = resumed.iteration, resumed.episodes_started, len(resumed.replay)
+
+    def diverge(action):
+        raise RuntimeError("SceneGraph encountered a non-finite value")
+
+    monkeypatch.setattr(resumed.env, "step", diverge)
+    assert resumed.step() is None and resumed.step() is None
+    assert (resumed.iteration, len(resumed.replay)) == (iteration, replay)
+    assert [f["iteration"] for f in resumed.sim_failures] == [iteration, iteration]
+    # the first failure abandoned the running episode, the second the fresh one started after it
+    assert [f["episode"] for f in resumed.sim_failures] == [started - 1, started]
+    with pytest.raises(RuntimeError, match="3 times in a row"):
+        resumed.step()
+
+
+def test_a_checkpoint_refuses_a_different_config(runs):
+    state = runs["trainer"].state_dict()
+    state["config"] = {**state["config"], "reward": "base"}
+    with pytest.raises(ValueError, match="config"):
+        runs["resumed"].load_state_dict(state)
+
+
+@pytest.mark.parametrize("primitive, theta, expected", [
+    ("pick", 0.0, 0), ("pick", np.pi / 16, 1), ("pick", -np.pi / 16, 15), ("pick", np.pi / 2, 8),
+    ("pick", np.pi - 0.01, 0), ("place", -np.pi / 2, 8), ("push", np.pi, 8), ("push", -np.pi / 8, 15),
+    ("push", np.pi / 8 * 0.49, 0),
+])
+def test_angle_bin(primitive, theta, expected):
+    assert angle_bin(primitive, theta) == expected
+
+
+def test_candidate_mask():
+    depth = np.zeros((100, 100), np.float32)
+    depth[48:52, 48:52] = 0.05  # an 8 mm block at 2 mm cells, its left edge at column 48
+    mask = candidate_mask(depth, False, 0.002)
+    assert not mask[PLACE].any()
+    assert np.array_equal(mask[PICK], depth > 0.005)
+    assert not (mask[PUSH] & mask[PICK]).any()
+    push_row = mask[PUSH][50]  # along row 50, 2–6 cm (10–30 cells) left of column 48
+    assert push_row[38] and push_row[20] and not push_row[40] and not push_row[5]
+    held = candidate_mask(depth, True, 0.002)
+    assert held[PLACE].all() and not held[[PUSH, PICK]].any()
+    empty = candidate_mask(np.zeros_like(depth), False, 0.002)
+    assert empty[[PUSH, PICK]].all() and not empty[PLACE].any()
+
+
+def test_step_reward_and_progress_reference():
+    info = {"primitive": "push", "success": True, "progress": 0.5, "progress_reversal": False}
+    assert step_reward("base", info, 0.2) == 1.0
+    assert step_reward("tp", info, 0.2) == pytest.approx(0.2 * 0.5)
+    assert step_reward("tpg", {**info, "primitive": "pick"}, 0.2) == pytest.approx(0.5)
+    assert step_reward("tpg", {**info, "progress_reversal": True}, 0.2) == 0.0
+    assert step_reward("tp", info, 0.7) == 0.0  # progress went down
+    assert step_reward("tp", {**info, "success": False}, 0.2) == 0.0
+    assert progress_reference(info) == 0.5 and progress_reference({**info, "bins_swapped": True}) == 0.0
+
+
+def test_episode_seeds_are_distinct_per_index_and_stream():
+    seeds = {episode_seed(0, i, s) for i in range(50) for s in (0, 1)}
+    assert len(seeds) == 100 and episode_seed(0, 3) == episode_seed(0, 3)

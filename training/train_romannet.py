@@ -1,0 +1,92 @@
+"""Train RoManNet / PAC-RoManNet on a multi-step task env (REFERENCE §6), headless.
+
+    python training/train_romannet.py --task clutter --iterations 300 --out runs/romannet_clutter \
+        [--resume] [--reward base|tp|tpg] [--exploration egreedy|lae] [--network romannet|pac] \
+        [--seed 0] [--num-objects 10] [--checkpoint-every 25]
+Writes to --out: checkpoint.safetensors + replay-NNNNNN.npz (every --checkpoint-every iterations
+and at the end, atomically), romannet.safetensors with its model card romannet.md,
+learning_curve.csv/.png and TensorBoard events (tensorboard/). `--resume` continues a killed run
+from its last checkpoint with the stored settings (it loses at most one checkpoint interval and
+starts a new episode); `--iterations` is the total to reach. See drake_manip.rl.training.
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses as dc
+import json
+import os
+import sys
+from pathlib import Path
+
+os.environ.setdefault("DRAKE_ALLOW_NETWORK", "none")
+
+from drake_manip.checkpoint import load_checkpoint  # noqa: E402
+from drake_manip.rl.training import (  # noqa: E402
+    CHECKPOINT, EXPLORATIONS, NETWORKS, REWARDS, TASKS, TrainConfig, Trainer,
+)
+
+#: Flags that set TrainConfig fields (same names); given with --resume they must match the stored run.
+CONFIG_FIELDS = [f.name for f in dc.fields(TrainConfig)]
+
+
+def parse_args(argv=None) -> argparse.Namespace:
+    p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    p.add_argument("--out", type=Path, required=True)
+    p.add_argument("--iterations", type=int, required=True, help="total training iterations to reach")
+    p.add_argument("--resume", action="store_true", help="continue the run saved in --out (if any)")
+    p.add_argument("--checkpoint-every", type=int, default=25)
+    p.add_argument("--threads", type=int, default=1, help="torch CPU threads")
+    p.add_argument("--device", default=None, help="torch device (default: cuda if present, else cpu)")
+    p.add_argument("--no-progress", action="store_true", help="no progress bar or per-iteration lines")
+    # Run settings (TrainConfig): None means "the default", or with --resume "as stored".
+    p.add_argument("--task", choices=TASKS)
+    p.add_argument("--reward", choices=REWARDS)
+    p.add_argument("--exploration", choices=EXPLORATIONS)
+    p.add_argument("--network", choices=NETWORKS)
+    p.add_argument("--seed", type=int)
+    p.add_argument("--num-objects", type=int, help="clutter objects, stacking cubes or suction items")
+    p.add_argument("--object-set", help="object set of clutter / suction (default: the env's)")
+    p.add_argument("--case", type=int, help="arrangements case 1..11")
+    p.add_argument("--goal-height", type=int, help="stacking goal height")
+    p.add_argument("--max-actions", type=int, help="action cap per episode (default: the env's)")
+    p.add_argument("--channels", type=int, help="filters per net")
+    p.add_argument("--blocks", type=int, help="residual blocks per net")
+    p.add_argument("--batch-size", type=int)
+    p.add_argument("--replay-capacity", type=int)
+    p.add_argument("--curve-window", type=int, help="iterations of the rolling learning-curve means")
+    return p.parse_args(argv)
+
+
+def make_trainer(args: argparse.Namespace) -> Trainer:
+    """A new trainer from the flags, or with --resume the stored run (flags given must agree);
+    --resume with no checkpoint in --out starts the run, so one command serves both."""
+    given = {name: getattr(args, name) for name in CONFIG_FIELDS if getattr(args, name) is not None}
+    kwargs = {"device": args.device, "threads": args.threads}
+    has_checkpoint = (args.out / CHECKPOINT).exists()
+    if args.resume and has_checkpoint:
+        stored = load_checkpoint(args.out / CHECKPOINT)["config"]
+        conflicts = {k: (v, stored[k]) for k, v in given.items() if stored[k] != v}
+        if conflicts:
+            sys.exit(f"--resume: flags differ from the stored run (given, stored): {conflicts}")
+        return Trainer.resume(args.out, **kwargs)
+    if has_checkpoint:
+        sys.exit(f"{args.out / CHECKPOINT} exists: pass --resume to continue it, or choose another --out")
+    return Trainer(TrainConfig(**given), args.out, **kwargs)
+
+
+def main(argv=None) -> dict:
+    args = parse_args(argv)
+    trainer = make_trainer(args)
+    if trainer.iteration:
+        print(f"resumed {args.out} at iteration {trainer.iteration} (a new episode starts)", flush=True)
+    try:
+        summary = trainer.run(args.iterations, checkpoint_every=args.checkpoint_every, progress=not args.no_progress)
+    finally:
+        trainer.close()
+    print(json.dumps({"iteration": trainer.iteration, **summary}, indent=2), flush=True)
+    return summary
+
+
+if __name__ == "__main__":
+    main()
