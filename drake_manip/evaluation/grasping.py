@@ -69,10 +69,15 @@ def baseline_policy(station, context) -> list[RobotGrasp]:
 POLICIES: dict[str, Policy] = {"grconvnet": grconvnet_policy, "baseline": baseline_policy}
 
 
+WORKSPACE_MARGIN = 0.01
+
+
 def objects_on_table(station, context) -> list[str]:
-    """Names of the objects still on the table (not in a bin, not fallen off)."""
+    """Names of the objects still in the workspace (the area the camera crop covers): the
+    protocol runs until it is empty; an object pushed or rolled out of it is out of play."""
     ws = station.scenario.workspace
-    lo, hi = np.array(ws.bounds_min) - 0.1, np.array(ws.bounds_max) + 0.1
+    lo = np.array(ws.bounds_min) - WORKSPACE_MARGIN
+    hi = np.array(ws.bounds_max) + WORKSPACE_MARGIN
     names = []
     for name, X_WO in station.diagram.GetOutputPort("object_poses").Eval(context).items():
         p = X_WO.translation()
