@@ -477,7 +477,8 @@ class Trainer:
             environment["object_set"] = self.env.station.scenario.objects.set
         write_model_card(weights, command="\n".join(self.commands), environment=environment, seed=self.config.seed,
                          iterations=self.iteration,
-                         metrics={f"training (rolling: last {self.config.curve_window} iterations)": self.summary()})
+                         metrics={f"training (episodes: whole run; rolling_*: last {self.config.curve_window} "
+                                  f"iterations)": self.summary()})
         return path
 
     def write_curves(self) -> None:
