@@ -20,3 +20,15 @@ def load_script(relative: str):
 @pytest.fixture(scope="session")
 def script():
     return load_script
+
+
+@pytest.fixture(scope="module")
+def one_torch_thread():
+    """One intra-op torch thread: on busy shared cores it is several times faster than two for
+    small models (no thread waits on a descheduled sibling), and results do not depend on it."""
+    import torch
+
+    threads = torch.get_num_threads()
+    torch.set_num_threads(1)
+    yield
+    torch.set_num_threads(threads)

@@ -42,14 +42,7 @@ def maps(model, x) -> torch.Tensor:
         return torch.cat(model(x), dim=1)
 
 
-@pytest.fixture(scope="module", autouse=True)
-def one_thread():
-    """One intra-op thread: on busy shared cores it is several times faster than two for these
-    small models (no thread waits on a descheduled sibling), and results do not depend on it."""
-    threads = torch.get_num_threads()
-    torch.set_num_threads(1)
-    yield
-    torch.set_num_threads(threads)
+pytestmark = pytest.mark.usefixtures("one_torch_thread")
 
 
 @pytest.fixture(scope="module")

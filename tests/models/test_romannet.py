@@ -16,13 +16,7 @@ from drake_manip.models.weights import WeightsError
 S = 32  # small maps keep the tests fast; the layers are the same at 224
 
 
-@pytest.fixture(autouse=True)
-def one_thread():
-    """Two cores are shared: one intra-op thread is faster than two fighting over them."""
-    threads = torch.get_num_threads()
-    torch.set_num_threads(1)
-    yield
-    torch.set_num_threads(threads)
+pytestmark = pytest.mark.usefixtures("one_torch_thread")
 
 
 def test_three_nets_give_a_q_map_and_an_angle_map_of_the_input_size():

@@ -15,13 +15,7 @@ from drake_manip.rl.replay import Batch
 S = 32  # small heightmaps: the layers are those of the 224 model, the tests run in seconds
 
 
-@pytest.fixture(autouse=True)
-def one_thread():
-    """Two cores are shared: one intra-op thread is faster than two fighting over them."""
-    threads = torch.get_num_threads()
-    torch.set_num_threads(1)
-    yield
-    torch.set_num_threads(threads)
+pytestmark = pytest.mark.usefixtures("one_torch_thread")
 
 
 def _scene() -> tuple[np.ndarray, np.ndarray]:
