@@ -75,6 +75,17 @@ class Plan:
     ik_time: float
 
 
+def tcp_height(fingertip_z, z_table: float):
+    """TCP height for fingertips at `fingertip_z`, never closer than TABLE_CLEARANCE to the table
+    (works on arrays too, for labelling many candidate grasps at once)."""
+    return np.maximum(fingertip_z, z_table + TABLE_CLEARANCE) + FINGERTIP_BELOW_TCP
+
+
+def pick_tcp_height(z_surface, z_table: float):
+    """Where a pick puts the TCP over a surface at `z_surface`: fingertips PICK_DEPTH below it."""
+    return tcp_height(np.asarray(z_surface) - PICK_DEPTH, z_table)
+
+
 def R_WT_top_down(theta: float) -> RotationMatrix:
     """Tool pointing down (z_T = -z_W) with its finger axis y_T along (cos θ, sin θ, 0)."""
     return RotationMatrix(RollPitchYaw(0, 0, theta + np.pi / 2)).multiply(
@@ -229,7 +240,7 @@ class MotionPlanner:
         return qs, self.cartesian_path(qs, float(np.linalg.norm(np.subtract(p_to, p_from))))
 
     def _tcp_z(self, fingertip_z: float) -> float:
-        return max(fingertip_z, self._z_table + TABLE_CLEARANCE) + FINGERTIP_BELOW_TCP
+        return float(tcp_height(fingertip_z, self._z_table))
 
     def _plan_home(self, p, theta, q_now):
         return [Phase(self.joint_move(q_now, self.home_q), None, "home")]
@@ -251,7 +262,7 @@ class MotionPlanner:
     def _plan_pick(self, p, theta, q_now):
         if self._suction:
             return self._plan_suction_pick(p, theta, q_now)
-        target = np.array([p[0], p[1], self._tcp_z(p[2] - PICK_DEPTH)])
+        target = np.array([p[0], p[1], float(pick_tcp_height(p[2], self._z_table))])
         above = target + [0, 0, PRE_HEIGHT]
         q_above = self._reach(above, theta, q_now, "pick pre-pose")
         qs_down, down = self._chain(q_above, above, target, "pick approach")

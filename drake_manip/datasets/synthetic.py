@@ -66,6 +66,7 @@ from drake_manip.camera import back_project, project, transform_points
 from drake_manip.datasets.jacquard import write_jacquard_sample
 from drake_manip.grasp import GraspRectangle, RobotGrasp, robot_to_image
 from drake_manip.parallel import run_episodes
+from drake_manip.planning import pick_tcp_height
 
 SPLITS = ("train", "test")
 #: Object seeds of a split are drawn from [base, base + OBJECT_SEED_SPAN).
@@ -386,7 +387,6 @@ class AntipodalLabeller:
     """Labels top-down antipodal grasps of every object in one settled scene (module docstring)."""
 
     def __init__(self, station, context, config: SyntheticConfig):
-        from drake_manip.planning import FINGERTIP_BELOW_TCP, PICK_DEPTH, TABLE_CLEARANCE
         from drake_manip.systems.planner import GRASP_MIN_WIDTH
 
         self.config = config
@@ -400,7 +400,6 @@ class AntipodalLabeller:
         self.X_CW = station.X_WC.inverse().GetAsMatrix4()
         self.z_table = station.scenario.workspace.table_height
         self.z_floor = self.z_table - 1.0
-        self.pick_depth, self.table_clearance, self.tip_below_tcp = PICK_DEPTH, TABLE_CLEARANCE, FINGERTIP_BELOW_TCP
         self.min_width = GRASP_MIN_WIDTH
         self.height_map = HeightMap(self.pieces, self.z_floor)
 
@@ -436,8 +435,8 @@ class AntipodalLabeller:
         return z, seen
 
     def _tcp_z(self, z_surface: np.ndarray) -> np.ndarray:
-        """Where the planner's pick puts the tcp for a given surface height (planning._plan_pick)."""
-        return np.maximum(z_surface - self.pick_depth, self.z_table + self.table_clearance) + self.tip_below_tcp
+        """Where the planner's pick puts the tcp for a given surface height."""
+        return pick_tcp_height(z_surface, self.z_table)
 
     def _contacts(self, k: int, xy: np.ndarray, yaw: np.ndarray, z_surface: np.ndarray, pieces):
         """Close the open fingers at each (xy, yaw, surface z) on `pieces`: the outermost contact

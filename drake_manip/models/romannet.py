@@ -23,11 +23,10 @@ from typing import Mapping, NamedTuple
 
 import numpy as np
 import torch
-from safetensors.torch import save_file
 from torch import nn
 
 from drake_manip.models.grconvnet import INPUT_SIZE, RESIDUAL_BLOCKS, GRConvNet
-from drake_manip.models.weights import WeightsError, _read
+from drake_manip.models.weights import WeightsError, read_safetensors, write_model
 
 #: Primitive names, in the order used for stacked masks and stored action indices.
 PRIMITIVES = ("push", "pick", "place")
@@ -207,26 +206,14 @@ def save_romannet(model: RoManNet, path: str | os.PathLike, metadata: Mapping[st
     """Write ``model``'s weights and architecture (plus string ``metadata``) as safetensors, atomically."""
     if not isinstance(model, RoManNet):
         raise TypeError(f"save_romannet expects a RoManNet, got {type(model).__name__}")
-    extra = dict(metadata or {})
-    reserved = sorted(set(extra) & ({"format"} | set(_ARCHITECTURE)))
-    if reserved:
-        raise ValueError(f"metadata fields {reserved} are set from the model and cannot be given")
-    bad = sorted(str(k) for k, v in extra.items() if not (isinstance(k, str) and isinstance(v, str)))
-    if bad:
-        raise TypeError(f"metadata keys and values must be str; not so for {bad}")
-    header = {"format": FORMAT, **{k: str(v) for k, v in model.config.items()}, **extra}
-    path = Path(path)
-    tmp = path.with_name(path.name + ".tmp")
-    save_file({k: t.detach().cpu().contiguous() for k, t in model.state_dict().items()}, str(tmp), metadata=header)
-    os.replace(tmp, path)
-    return path
+    return write_model(model, path, FORMAT, _ARCHITECTURE, metadata)
 
 
 def load_romannet(path: str | os.PathLike, device: str | torch.device | None = None) -> RoManNet:
     """Rebuild the RoManNet described in the file's metadata, load its weights strictly, and return
     it in eval mode on ``device`` (CPU if None); failures are :class:`WeightsError` naming the file."""
     path = Path(path)
-    metadata, tensors = _read(path)
+    metadata, tensors = read_safetensors(path)
     if metadata.get("format") != FORMAT:
         raise WeightsError(f"{path}: metadata format is {metadata.get('format')!r}, expected {FORMAT!r}")
     try:

@@ -35,15 +35,22 @@ def save_weights(model: GRConvNet, path: str | os.PathLike, metadata: Mapping[st
     """
     if not isinstance(model, GRConvNet):
         raise TypeError(f"save_weights expects a GRConvNet, got {type(model).__name__}")
+    return write_model(model, path, FORMAT, _ARCHITECTURE, metadata)
+
+
+def write_model(model, path: str | os.PathLike, fmt: str, architecture: Mapping,
+                metadata: Mapping[str, str] | None = None) -> Path:
+    """Write a model with a ``.config`` as safetensors: header = format, its architecture fields
+    and the string ``metadata`` (which may not override those); atomic (temporary file, rename)."""
     extra = dict(metadata or {})
-    reserved = sorted(set(extra) & ({"format"} | set(_ARCHITECTURE)))
+    reserved = sorted(set(extra) & ({"format"} | set(architecture)))
     if reserved:
         raise ValueError(f"metadata fields {reserved} are set from the model and cannot be given")
     bad = {key: type(value).__name__ for key, value in extra.items() if not isinstance(value, str)}
     bad.update({repr(key): "non-str key" for key in extra if not isinstance(key, str)})
     if bad:
         raise TypeError(f"metadata keys and values must be str; got non-str values for {bad}")
-    header = {"format": FORMAT, **{key: str(value) for key, value in model.config.items()}, **extra}
+    header = {"format": fmt, **{key: str(value) for key, value in model.config.items()}, **extra}
     tensors = {name: tensor.detach().cpu().contiguous() for name, tensor in model.state_dict().items()}
     path = Path(path)
     tmp = path.with_name(path.name + ".tmp")
@@ -52,7 +59,7 @@ def save_weights(model: GRConvNet, path: str | os.PathLike, metadata: Mapping[st
     return path
 
 
-def _read(path: Path) -> tuple[dict[str, str], dict[str, torch.Tensor]]:
+def read_safetensors(path: Path) -> tuple[dict[str, str], dict[str, torch.Tensor]]:
     """Metadata and tensors (on CPU) of a safetensors file, or a WeightsError saying why not."""
     if not path.is_file():
         raise WeightsError(f"{path}: no such weights file")
@@ -83,7 +90,7 @@ def _architecture(path: Path, metadata: Mapping[str, str]) -> dict[str, int | fl
 def read_metadata(path: str | os.PathLike) -> dict[str, str]:
     """All metadata fields of a GR-ConvNet weights file (architecture and extra fields)."""
     path = Path(path)
-    metadata, _ = _read(path)
+    metadata, _ = read_safetensors(path)
     _architecture(path, metadata)
     return metadata
 
@@ -92,7 +99,7 @@ def load_grconvnet(path: str | os.PathLike, device: str | torch.device | None = 
     """Rebuild the GRConvNet described in the file's metadata, load its weights strictly and return
     it in eval mode on ``device`` (CPU if None)."""
     path = Path(path)
-    metadata, tensors = _read(path)
+    metadata, tensors = read_safetensors(path)
     config = _architecture(path, metadata)
     try:
         model = GRConvNet(**config)

@@ -207,10 +207,13 @@ class RankBasedReplay:
         self.alpha, self.beta = float(state["alpha"]), float(state["beta"])
 
     def save(self, path: str | os.PathLike) -> Path:
-        """Write :meth:`state_dict` to ``path`` as an uncompressed ``.npz`` (no pickle) and return the path."""
+        """Write :meth:`state_dict` to ``path`` as an uncompressed ``.npz`` (no pickle), atomically
+        (temporary file, then rename), and return the path."""
         path = Path(path)
-        with open(path, "wb") as f:
+        tmp = path.with_name(path.name + ".tmp")
+        with open(tmp, "wb") as f:
             np.savez(f, **self.state_dict())
+        os.replace(tmp, path)
         return path
 
     @classmethod

@@ -457,9 +457,7 @@ class Trainer:
         """Write the checkpoint set (module docstring), replay first, atomically; return the checkpoint path."""
         self.out.mkdir(parents=True, exist_ok=True)
         replay_name = f"replay-{self.iteration:06d}.npz"
-        tmp = self.out / (replay_name + ".tmp")
-        self.replay.save(tmp)
-        os.replace(tmp, self.out / replay_name)
+        self.replay.save(self.out / replay_name)
         path = save_checkpoint(self.out / CHECKPOINT, {**self.state_dict(), "replay_file": replay_name})
         for old in self.out.glob("replay-*.npz"):
             if old.name != replay_name:
