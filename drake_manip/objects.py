@@ -30,6 +30,7 @@ from pydrake.math import RigidTransform, RollPitchYaw, RotationMatrix
 from pydrake.multibody.tree import CalcSpatialInertia, RotationalInertia, SpatialInertia
 from scipy.spatial import ConvexHull
 
+from drake_manip.cache import cache_dir as project_cache_dir
 from drake_manip.robots import offline_parser
 
 OBJECT_SETS = ("toy_blocks", "cubes", "household", "adversarial")
@@ -81,9 +82,8 @@ class _Piece:
 
 
 def cache_dir() -> Path:
-    """Directory for generated mesh files: $DRAKE_MANIP_CACHE/objects or ~/.cache/drake_manip/objects."""
-    root = os.environ.get("DRAKE_MANIP_CACHE") or Path.home() / ".cache" / "drake_manip"
-    return Path(root) / "objects"
+    """Directory for generated mesh files (the project cache's "objects" folder)."""
+    return project_cache_dir("objects")
 
 
 # ---------------------------------------------------------------------------------------------

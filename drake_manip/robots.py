@@ -54,6 +54,8 @@ from pydrake.multibody.tree import (
     PdControllerGains,
 )
 
+from drake_manip.cache import cache_dir as project_cache_dir
+
 ARM_NAMES = ("ur5e", "ur10", "baxter")
 
 # Base poses the home configurations are tuned for: in every case the table top is the plane z = 0
@@ -200,10 +202,8 @@ _SPECS: dict[str, _ArmSpec] = {
 
 
 def cache_dir() -> Path:
-    """Cache of converted meshes and URDFs: $DRAKE_MANIP_CACHE/robots, $DRAKE_MANIP_CACHE defaulting
-    to ~/.cache/drake_manip (a project-wide cache root)."""
-    root = os.environ.get("DRAKE_MANIP_CACHE") or Path.home() / ".cache" / "drake_manip"
-    return Path(root).expanduser() / "robots"
+    """Cache of converted meshes and URDFs (the project cache's "robots" folder)."""
+    return project_cache_dir("robots")
 
 
 def cached_obj(source: Path, *, convex_hull: bool = False) -> Path:

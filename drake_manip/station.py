@@ -24,6 +24,7 @@ from pydrake.geometry import (
     SceneGraph,
 )
 from pydrake.math import RigidTransform, RollPitchYaw, RotationMatrix
+from pydrake.multibody.math import SpatialVelocity
 from pydrake.multibody.plant import AddMultibodyPlant, MultibodyPlant, MultibodyPlantConfig
 from pydrake.systems.analysis import Simulator
 from pydrake.systems.framework import Diagram, DiagramBuilder
@@ -119,7 +120,7 @@ class Station:
         for spec, instance, X_WO in zip(self.objects, self.object_instances, poses):
             body = objects.object_body(self.plant, instance)
             self.plant.SetFreeBodyPose(plant_context, body, X_WO)
-            self.plant.SetFreeBodySpatialVelocity(plant_context, body, _zero_velocity())
+            self.plant.SetFreeBodySpatialVelocity(plant_context, body, SpatialVelocity.Zero())
         settle_kwargs = dict(z_floor=z - 0.05, max_time=4.0)
         t = objects.settle(simulator, self.plant, self.object_instances, **settle_kwargs)
         if self.drop_box is not None:
@@ -168,12 +169,6 @@ class Station:
             center, half = (lo + hi) / 2, drop_box_inner_size(self.scenario) / 2 - 0.03
             lo, hi = center - half, center + half
         return lo, hi
-
-
-def _zero_velocity():
-    from pydrake.multibody.math import SpatialVelocity
-
-    return SpatialVelocity(np.zeros(3), np.zeros(3))
 
 
 def drop_box_inner_size(scenario: Scenario) -> np.ndarray:

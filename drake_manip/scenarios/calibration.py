@@ -36,7 +36,8 @@ from pydrake.systems.framework import DiagramBuilder
 
 from drake_manip.calibration import CameraFit, Checkerboard, calibrate_camera, detect_corners, points_at, pose_error
 from drake_manip.planning import MotionPlanner
-from drake_manip.robots import ArmModel, cache_dir
+from drake_manip.cache import cache_dir
+from drake_manip.robots import ArmModel
 from drake_manip.scenario import CameraConfig, Scenario, load_scenario, preset_names
 from drake_manip.station import add_camera, add_cell_models, camera_info, look_at
 
@@ -106,7 +107,7 @@ def board_files(board: Checkerboard) -> tuple[Path, Path]:
            f"v {w / 2:.9g} {h / 2:.9g} 0\nv {-w / 2:.9g} {h / 2:.9g} 0\n"
            "vt 0 0\nvt 1 0\nvt 1 1\nvt 0 1\nvn 0 0 1\nf 1/1/1 2/2/1 3/3/1\nf 1/1/1 3/3/1 4/4/1\n")
     key = hashlib.sha256(f"{dc.astuple(board)}|{obj}".encode()).hexdigest()[:16]
-    folder = cache_dir().parent / "textures"
+    folder = cache_dir("textures")
     obj_path, png_path = folder / f"checkerboard-{key}.obj", folder / f"checkerboard-{key}.png"
     if not png_path.exists():
         _write_atomic(png_path, cv2.imencode(".png", board.texture())[1].tobytes())
