@@ -35,7 +35,7 @@ class WorkerDied(RuntimeError):
     (local processes) a pool that another episode's crash took down each time, all being re-run."""
 
 
-# Each Drake station a process builds keeps about 80 MB after it is dropped (measured with pydrake
+# Each Drake station a process builds keeps about 80 MB after it is dropped (benchmarks/station_memory.py; pydrake
 # 1.51.1: build_station in a loop grows the process by that much per build, gc notwithstanding).
 # Worker processes are therefore replaced after this many episodes, which bounds the growth; and
 # a long sequential run (workers unset) runs in one such recycled worker rather than in-process.
