@@ -32,7 +32,7 @@ from drake_manip.models.grconvnet_training import (
     make_optimizer,
     set_lr,
 )
-from drake_manip.models.weights import save_weights
+from drake_manip.models.weights import load_grconvnet, save_weights
 
 
 def workspace_crop(preset: str) -> CropSpec:
@@ -60,6 +60,10 @@ def parse_args(argv=None):
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--crop-preset", default="grasping_cell", help="cell whose camera crop the model sees")
     p.add_argument("--resume", action="store_true", help="continue from --out/checkpoint.safetensors")
+    p.add_argument("--init", type=Path, default=None,
+                   help="start from these weights (fine-tuning; their architecture overrides --version, "
+                        "--channels and --dropout)")
+    p.add_argument("--threads", type=int, default=None, help="torch CPU threads (default: torch's choice)")
     p.add_argument("--device", default=None, help="cpu or cuda (default: cuda when available)")
     p.add_argument("--export", type=Path, default=None,
                    help="also copy the best weights here, with a model card (FILE.md) beside them")
@@ -71,10 +75,16 @@ def main(argv=None) -> dict:
     lr = args.lr if args.lr is not None else (1e-3 if args.version == 1 else 1e-4)
     device = torch.device(args.device or ("cuda" if torch.cuda.is_available() else "cpu"))
     torch.manual_seed(args.seed)
+    if args.threads:
+        torch.set_num_threads(args.threads)
     crop = workspace_crop(args.crop_preset)
     train_set = GraspTrainingSet(JacquardDataset(args.train), crop, augment=True, seed=args.seed)
     val_set = GraspTrainingSet(JacquardDataset(args.val), crop)
-    model = GRConvNet(4, args.channels, args.version, args.dropout if args.version == 2 else 0.0).to(device)
+    if args.init is not None:
+        model = load_grconvnet(args.init, device)
+        args.version, args.channels, args.dropout = model.version, model.channels, model.dropout
+    else:
+        model = GRConvNet(4, args.channels, args.version, args.dropout if args.version == 2 else 0.0).to(device)
     optimizer = make_optimizer(model, args.version, lr)
     args.out.mkdir(parents=True, exist_ok=True)
     ckpt_path = args.out / "checkpoint.safetensors"

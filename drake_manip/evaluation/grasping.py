@@ -4,19 +4,22 @@ An attempt succeeds when an object ends inside the placement basket. A run ends 
 is clear or after `max_failures` failed attempts in a row. Policies map what the camera sees to a
 robot-frame grasp: GR-ConvNet through the station's `grasp` port, or a simple baseline (a
 top-down grasp across the minor axis of the highest object's depth blob) for comparison.
+A grasp that failed is not tried again unchanged while the scene stays as it was: the attempt takes
+the best candidate away from the failed ones, then the candidates turned a quarter turn.
 """
 
 from __future__ import annotations
 
 import dataclasses as dc
 import time
+from collections import Counter
 from typing import Callable
 
 import numpy as np
 from scipy import ndimage
 
 from drake_manip.camera import heightmap
-from drake_manip.evaluation.success import object_in_bin
+from drake_manip.evaluation.success import object_in_bin, object_lifted
 from drake_manip.grasp import RobotGrasp
 from drake_manip.primitives import run_primitive
 
@@ -37,6 +40,12 @@ class Attempt:
     success: bool
     object: str | None
     times: dict
+    outcome: str = ""  # where the lifted object ended: in basket, dropped on table, dropped off table, or not lifted
+
+    def tried(self) -> list[RobotGrasp]:
+        """The grasp this attempt executed, as a list (empty when there was none)."""
+        g = self.grasp
+        return [RobotGrasp(p_RG=g["p_W"], yaw=g["yaw"], width=g["width"], quality=g["quality"])] if g else []
 
 
 def grconvnet_policy(station, context) -> list[RobotGrasp]:
@@ -70,6 +79,22 @@ POLICIES: dict[str, Policy] = {"grconvnet": grconvnet_policy, "baseline": baseli
 
 
 WORKSPACE_MARGIN = 0.01
+RETRY_RADIUS = 0.02  # m: a candidate this close to a failed grasp, at about its yaw, is the same grasp
+RETRY_YAW = np.deg2rad(20)
+
+
+def _same_grasp(a: RobotGrasp, b: RobotGrasp) -> bool:
+    """Within RETRY_RADIUS and RETRY_YAW of each other (yaw modulo a half turn: the jaws are symmetric)."""
+    dyaw = abs((a.yaw - b.yaw + np.pi / 2) % np.pi - np.pi / 2)
+    return bool(np.linalg.norm(a.p_RG - b.p_RG) < RETRY_RADIUS and dyaw < RETRY_YAW)
+
+
+def untried(candidates: list[RobotGrasp], failed: list[RobotGrasp]) -> list[RobotGrasp]:
+    """The candidates, then each turned a quarter turn, less those that repeat a failed grasp;
+    all candidates if every one does (nothing new to try)."""
+    turned = [dc.replace(g, yaw=g.yaw + np.pi / 2) for g in candidates]
+    fresh = [g for g in candidates + turned if not any(_same_grasp(g, f) for f in failed)]
+    return fresh or candidates
 
 
 def objects_on_table(station, context) -> list[str]:
@@ -95,9 +120,28 @@ def _in_basket(station, context) -> set[str]:
             if object_in_bin(X.translation(), basket, z)}
 
 
+def _positions(station, context) -> dict[str, np.ndarray]:
+    return {n: X.translation().copy() for n, X in station.diagram.GetOutputPort("object_poses").Eval(context).items()}
+
+
+def _outcome(station, p_before: dict, p_lifted: dict, p_after: dict) -> str:
+    """Where the object the pick lifted ended up, for the attempt's record."""
+    lifted = [n for n in p_lifted if object_lifted(p_before[n][2], p_lifted[n][2])]
+    if not lifted:
+        return "not lifted"
+    ws = station.scenario.workspace
+    p = p_after[lifted[0]]
+    if object_in_bin(p, ws.basket, ws.table_height):
+        return "in basket"
+    half = np.asarray(ws.table_size) / 2
+    on_table = bool(np.all(np.abs(p[:2] - np.asarray(ws.table_center_xy)) <= half) and p[2] > ws.table_height - 0.02)
+    return "dropped on table" if on_table else "dropped off table"
+
+
 def attempt_pick_and_place(station, simulator, policy: Policy, policy_name: str, run: int,
-                           index: int) -> Attempt:
-    """Observe, detect, pick, and (if something is held) place it in the basket, then go home."""
+                           index: int, failed: list[RobotGrasp] = ()) -> Attempt:
+    """Observe, detect, pick, and (if something is held) place it in the basket, then go home.
+    `failed`: grasps that failed since the scene last changed, not to be repeated (`untried`)."""
     basket = station.scenario.workspace.basket
     if basket is None:
         raise ValueError(f"scenario {station.scenario.name!r} has no workspace.basket to place into")
@@ -112,13 +156,15 @@ def attempt_pick_and_place(station, simulator, policy: Policy, policy_name: str,
         return Attempt(run, index, policy_name, {}, f"no grasp: {e}", False, False, None, times)
     times["detect"] = time.perf_counter() - t0
     t0 = time.perf_counter()
-    for grasp in candidates:  # the next candidate only when the arm cannot reach this one
+    p_before = _positions(station, context)
+    for grasp in untried(candidates, list(failed)):  # the next one only when the arm cannot reach this one
         pick = run_primitive(station, simulator, "pick", grasp.p_RG, grasp.yaw).result
         if pick.status != "infeasible":
             break
     times["pick"] = time.perf_counter() - t0
     record = {"p_W": [round(float(v), 4) for v in grasp.p_RG], "yaw": round(float(grasp.yaw), 4),
               "width": round(float(grasp.width), 4), "quality": round(float(grasp.quality), 4)}
+    p_lifted = _positions(station, context)
     if pick.grasped:
         t0 = time.perf_counter()
         floor = station.scenario.workspace.table_height + basket.wall
@@ -130,11 +176,13 @@ def attempt_pick_and_place(station, simulator, policy: Policy, policy_name: str,
     times["home"] = time.perf_counter() - t0
     placed = sorted(_in_basket(station, context) - before)
     return Attempt(run, index, policy_name, record, pick.status, bool(pick.grasped), bool(placed),
-                   placed[0] if placed else None, times)
+                   placed[0] if placed else None, times,
+                   _outcome(station, p_before, p_lifted, _positions(station, context)))
 
 
 def summarize(attempts: list[Attempt]) -> dict:
-    """Attempts, successes and pick success rate (successes / attempts), overall and per policy."""
+    """Attempts, successes, pick success rate (successes / attempts) and how often each outcome
+    occurred, per policy."""
     out = {}
     for policy in sorted({a.policy for a in attempts}):
         mine = [a for a in attempts if a.policy == policy]
@@ -142,5 +190,6 @@ def summarize(attempts: list[Attempt]) -> dict:
         walls = [sum(a.times.values()) for a in mine]
         out[policy] = {"attempts": len(mine), "successes": successes,
                        "pick_success_rate": successes / len(mine) if mine else 0.0,
+                       "outcomes": dict(sorted(Counter(a.outcome for a in mine).items())),
                        "wall_s_per_attempt_median": float(np.median(walls)) if walls else 0.0}
     return out

@@ -77,13 +77,14 @@ def run_one(settings: RunSettings, key: tuple[str, int], meshcat=None, record_to
     if record_to is not None:
         meshcat.StartRecording()
     station.spawn_objects(simulator, np.random.default_rng(seed))
-    attempts, failures = [], 0
+    attempts, failures, failed = [], 0, []  # failed: the grasps tried since the last success
     while objects_on_table(station, simulator.get_context()) and failures < settings.max_failures:
-        attempt = attempt_pick_and_place(station, simulator, POLICIES[policy], policy, run, len(attempts))
+        attempt = attempt_pick_and_place(station, simulator, POLICIES[policy], policy, run, len(attempts), failed)
         attempts.append(attempt)
         if settings.images is not None:
             _save_frame(station, simulator.get_context(), attempt, settings.images)
         failures = 0 if attempt.success else failures + 1
+        failed = [] if attempt.success else failed + attempt.tried()
         if not settings.clutter:
             break
     if record_to is not None:
@@ -212,5 +213,7 @@ def run_protocol(args, *, name: str, objects_per_run: int, clutter: bool) -> dic
     for policy, s in final["summary"].items():
         print(f"{policy:<12}{s['attempts']:>9}{s['successes']:>10}{100 * s['pick_success_rate']:>13.1f}%"
               f"{s['wall_s_per_attempt_median']:>11.2f}")
+    for policy, s in final["summary"].items():
+        print(f"{policy} outcomes: " + ", ".join(f"{k} {n}" for k, n in s["outcomes"].items()))
     print(f"results written to {out / 'results.json'}")
     return final

@@ -29,6 +29,8 @@ def test_short_clutter_run_completes_and_writes_valid_results(sequential):
     attempts = results["attempts"]
     assert 1 <= len(attempts) <= 3 + 10  # each object, or the run ended after failures
     assert [a["index"] for a in attempts] == list(range(len(attempts)))
+    assert {a["outcome"] for a in attempts} <= {"in basket", "dropped on table", "dropped off table", "not lifted"}
+    assert not any(a["success"] and a["outcome"] == "not lifted" for a in attempts)
     summary = results["summary"]["baseline"]
     assert summary["attempts"] == len(attempts) and summary["successes"] == sum(a["success"] for a in attempts)
 

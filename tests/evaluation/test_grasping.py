@@ -1,0 +1,37 @@
+"""The retry rule of the grasp protocol: a failed grasp is not repeated while the scene is unchanged."""
+
+import numpy as np
+
+from drake_manip.evaluation.grasping import untried
+from drake_manip.grasp import RobotGrasp
+
+
+def grasp(x, yaw, quality=1.0):
+    return RobotGrasp(p_RG=[x, 0.0, 0.05], yaw=yaw, width=0.04, quality=quality)
+
+
+def test_without_failures_the_candidates_come_first_then_turned_a_quarter():
+    a, b = grasp(0.40, 0.0), grasp(0.50, 1.0)
+    out = untried([a, b], [])
+    assert out[:2] == [a, b]
+    assert [g.yaw for g in out[2:]] == [np.pi / 2, 1.0 + np.pi / 2]
+
+
+def test_a_failed_grasp_is_skipped_even_across_the_half_turn_symmetry():
+    a, b = grasp(0.40, 0.1), grasp(0.50, 1.0)
+    failed = [grasp(0.405, 0.1 + np.pi)]  # 5 mm away, the same jaw axis
+    out = untried([a, b], failed)
+    assert out[0] is b
+    assert all(not (np.allclose(g.p_RG, a.p_RG) and np.isclose(g.yaw, a.yaw)) for g in out)
+    assert any(np.allclose(g.p_RG, a.p_RG) and np.isclose(g.yaw, a.yaw + np.pi / 2) for g in out)
+
+
+def test_a_grasp_far_enough_or_turned_enough_is_new():
+    a = grasp(0.40, 0.0)
+    assert untried([a], [grasp(0.43, 0.0)])[0] is a  # 3 cm away
+    assert untried([a], [grasp(0.40, 0.5)])[0] is a  # 29 degrees turned
+
+
+def test_when_everything_failed_the_candidates_are_tried_again():
+    a = grasp(0.40, 0.0)
+    assert untried([a], [a, grasp(0.40, np.pi / 2)]) == [a]
