@@ -109,8 +109,11 @@ class GRConvNet(nn.Module):
 
 def encode_targets(q: torch.Tensor, angle: torch.Tensor, width: torch.Tensor) -> GraspMaps:
     """Network targets from label maps (see :func:`drake_manip.grasp.label_maps`): Q, cos 2Θ, sin 2Θ
-    and the normalised width; 2Θ makes the angle continuous across the ±90° grasp symmetry."""
-    return GraspMaps(q, torch.cos(2 * angle), torch.sin(2 * angle), width)
+    and the normalised width; 2Θ makes the angle continuous across the ±90° grasp symmetry. cos 2Θ
+    and sin 2Θ are zero where Q is: the angle map holds 0 there, and cos 0 = 1 everywhere off the
+    grasps would teach the network Θ = 0 wherever the grasps are few."""
+    grasp = (q > 0).to(angle.dtype)
+    return GraspMaps(q, torch.cos(2 * angle) * grasp, torch.sin(2 * angle) * grasp, width)
 
 
 def compute_loss(

@@ -83,3 +83,12 @@ def test_encode_targets_uses_double_angle():
     maps = encode_targets(torch.ones_like(angle), angle, torch.zeros_like(angle))
     torch.testing.assert_close(maps.cos, torch.tensor([[[[-1.0, -1.0, 0.0]]]]), atol=1e-6, rtol=0)
     torch.testing.assert_close(maps.sin, torch.tensor([[[[0.0, 0.0, 1.0]]]]), atol=1e-6, rtol=0)
+
+
+def test_encode_targets_leave_the_angle_maps_zero_off_the_grasps():
+    """The label angle map holds 0 where there is no grasp; its targets must be 0 there, not cos 0 = 1."""
+    q = torch.tensor([[[[1.0, 0.0, 0.0]]]])
+    angle = torch.tensor([[[[torch.pi / 4, 0.0, 0.0]]]])
+    maps = encode_targets(q, angle, torch.zeros_like(q))
+    torch.testing.assert_close(maps.cos, torch.tensor([[[[0.0, 0.0, 0.0]]]]), atol=1e-6, rtol=0)
+    torch.testing.assert_close(maps.sin, torch.tensor([[[[1.0, 0.0, 0.0]]]]), atol=1e-6, rtol=0)
