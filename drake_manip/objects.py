@@ -27,6 +27,7 @@ import trimesh
 from pydrake.common.eigen_geometry import Quaternion
 from pydrake.geometry import Box, Convex, Cylinder, Sphere
 from pydrake.math import RigidTransform, RollPitchYaw, RotationMatrix
+from pydrake.multibody.math import SpatialVelocity
 from pydrake.multibody.tree import CalcSpatialInertia, RotationalInertia, SpatialInertia
 from scipy.spatial import ConvexHull
 
@@ -466,17 +467,32 @@ def sample_drop_poses(specs: list[ObjectSpec], region_min_xy, region_max_xy, z_s
     return poses
 
 
+# Objects taken out of the scene go to a row of parking spots far outside the cell and the camera
+# view, locked there (zero velocity, no gravity integration, no contacts): spot i for object i.
+p_WPark0 = np.array([0.0, 5.0, 0.0])
+PARK_SPACING = 0.3
+
+
+def park(plant, plant_context, body, slot: int) -> None:
+    """Take a free body out of the scene: to parking spot `slot`, at rest, locked."""
+    plant.SetFreeBodyPose(plant_context, body, RigidTransform(p_WPark0 + [0.0, slot * PARK_SPACING, 0.0]))
+    plant.SetFreeBodySpatialVelocity(plant_context, body, SpatialVelocity.Zero())
+    body.Lock(plant_context)
+
+
 def settle(simulator, plant, instances, *, max_time: float = 3.0, speed_tol: float = 0.01,
-           z_floor: float = -0.05, check_period: float = 0.05) -> float:
+           z_floor: float = -0.05, check_period: float = 0.05, table_xy=None) -> float:
     """Advance `simulator` until every listed object rests, or for `max_time` of sim time.
 
     An object rests when its origin's speed and its angular speed times 5 cm are both below
     `speed_tol` (m/s), checked every `check_period`. Returns the sim time advanced (equal to
-    `max_time` when the objects did not come to rest). Raises RuntimeError if a pose or velocity
-    is not finite or an object's origin fell below `z_floor` (through or off the surface).
+    `max_time` when the objects did not come to rest). An object whose origin fell below
+    `z_floor` outside `table_xy` (the table top's (min xy, max xy)) rolled off the table: it is
+    parked (`park`, spot = its index) and out of play. Raises RuntimeError if a pose or velocity is
+    not finite or an object fell below `z_floor` anywhere else (through the surface).
     """
     context = simulator.get_mutable_context()
-    plant_context = plant.GetMyContextFromRoot(context)
+    plant_context = plant.GetMyMutableContextFromRoot(context)
     bodies = [object_body(plant, instance) for instance in instances]
     t_start = context.get_time()
     t_end = t_start + max_time
@@ -484,12 +500,17 @@ def settle(simulator, plant, instances, *, max_time: float = 3.0, speed_tol: flo
         t = min(context.get_time() + check_period, t_end)
         simulator.AdvanceTo(t)
         resting = True
-        for body in bodies:
+        for i, body in enumerate(bodies):
+            if body.is_locked(plant_context):
+                continue
             p_WB = plant.EvalBodyPoseInWorld(plant_context, body).translation()
             V_WB = plant.EvalBodySpatialVelocityInWorld(plant_context, body)
             if not (np.all(np.isfinite(p_WB)) and np.all(np.isfinite(V_WB.get_coeffs()))):
                 raise RuntimeError(f"object {body.scoped_name()} has a non-finite state at t={t:.3f} s")
             if p_WB[2] < z_floor:
+                if table_xy is not None and not np.all((p_WB[:2] >= table_xy[0]) & (p_WB[:2] <= table_xy[1])):
+                    park(plant, plant_context, body, i)
+                    continue
                 raise RuntimeError(f"object {body.scoped_name()} fell below z_floor={z_floor} m: "
                                    f"p_WB={np.round(p_WB, 3)} at t={t:.3f} s")
             speed = max(np.linalg.norm(V_WB.translational()),

@@ -106,7 +106,8 @@ class Station:
         """Drop the scenario's objects at random poses over the spawn region and let them settle.
 
         With `objects.drop_box`, they fall into the drop box, settle, and the box is removed
-        (the clutter protocol). Returns the simulated time spent settling.
+        (the clutter protocol). An object that rolls off the table is parked (`objects.settle`).
+        Returns the simulated time spent settling.
         """
         cfg = self.scenario.objects
         rng = rng if rng is not None else np.random.default_rng(cfg.seed)
@@ -121,7 +122,10 @@ class Station:
             body = objects.object_body(self.plant, instance)
             self.plant.SetFreeBodyPose(plant_context, body, X_WO)
             self.plant.SetFreeBodySpatialVelocity(plant_context, body, SpatialVelocity.Zero())
-        settle_kwargs = dict(z_floor=z - 0.05, max_time=4.0)
+        ws = self.scenario.workspace
+        half = np.asarray(ws.table_size) / 2
+        table_xy = (np.asarray(ws.table_center_xy) - half, np.asarray(ws.table_center_xy) + half)
+        settle_kwargs = dict(z_floor=z - 0.05, max_time=4.0, table_xy=table_xy)
         t = objects.settle(simulator, self.plant, self.object_instances, **settle_kwargs)
         if self.drop_box is not None:
             objects.remove_drop_box(self.plant, plant_context, self.drop_box)

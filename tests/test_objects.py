@@ -24,7 +24,7 @@ from pydrake.systems.framework import DiagramBuilder
 from drake_manip.robots import offline_parser
 from drake_manip.objects import (
     DENSITY_KG_M3, OBJECT_SETS, TOY_BLOCK_KINDS, add_objects, drop_box_sdf, hold_drop_box,
-    make_objects, object_body, remove_drop_box, sample_drop_poses, settle, toy_block,
+    PARK_SPACING, make_objects, object_body, p_WPark0, remove_drop_box, sample_drop_poses, settle, toy_block,
 )
 
 
@@ -217,6 +217,30 @@ def test_ten_objects_settle_on_the_table(object_set):
     assert np.all(np.isfinite(p_WO))
     assert np.all(p_WO[:, 2] > 0.0)
     assert np.all(np.abs(p_WO[:, :2]) < 0.5)
+
+
+def test_an_object_off_the_table_is_parked_one_through_it_fails():
+    """Rolling off the 1 m table is part of play (the object is parked and locked); sinking below
+    the top inside its footprint is a physics failure."""
+    specs = make_objects("cubes", 2, np.random.default_rng(3))
+    builder, plant = _table_plant()
+    instances = add_objects(plant, specs)
+    plant.Finalize()
+    simulator = Simulator(builder.Build())
+    plant_context = plant.GetMyMutableContextFromRoot(simulator.get_mutable_context())
+    plant.SetFreeBodyPose(plant_context, object_body(plant, instances[0]), RigidTransform([0.0, 0.0, 0.03]))
+    plant.SetFreeBodyPose(plant_context, object_body(plant, instances[1]), RigidTransform([0.7, 0.0, 0.03]))
+    simulator.Initialize()
+    table_xy = (np.array([-0.5, -0.5]), np.array([0.5, 0.5]))
+    settle(simulator, plant, instances, max_time=2.0, table_xy=table_xy)
+    fallen = object_body(plant, instances[1])
+    assert fallen.is_locked(plant_context)
+    assert plant.EvalBodyPoseInWorld(plant_context, fallen).translation() == pytest.approx(p_WPark0 + [0, PARK_SPACING, 0])
+    resting = plant.EvalBodyPoseInWorld(plant_context, object_body(plant, instances[0])).translation()
+    assert not object_body(plant, instances[0]).is_locked(plant_context) and resting[2] == pytest.approx(0.025, abs=2e-3)
+    plant.SetFreeBodyPose(plant_context, object_body(plant, instances[0]), RigidTransform([0.0, 0.0, -0.3]))
+    with pytest.raises(RuntimeError, match="fell below"):
+        settle(simulator, plant, instances, max_time=0.2, table_xy=table_xy)
 
 
 def test_drop_box_holds_cubes_until_removed():

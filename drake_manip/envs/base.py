@@ -49,9 +49,8 @@ from typing import Callable
 import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
-from pydrake.math import RigidTransform
-from pydrake.multibody.math import SpatialVelocity
 
+from drake_manip import objects
 from drake_manip.camera import Workspace, heightmap
 from drake_manip.evaluation.success import heightmap_changed, object_lifted
 from drake_manip.planning import PUSH_LENGTH
@@ -66,10 +65,6 @@ FREE_HEIGHT = 0.005     # m: heightmap cells lower than this read as bare surfac
 REACH_MARGIN = 0.03     # m: added to the end effector's half-width when deciding a skip
 HOLD_MARGIN = 0.01      # m: the tool is inside an object's bounding sphere plus this: held
 ACTIONS_PER_OBJECT = 5  # default action cap of object-moving tasks: this many primitives per object
-# Picked objects leave the scene to a row of parking spots far outside the camera view, locked
-# there (zero velocity, no gravity integration, no contacts): a bin off the table, in effect.
-p_WPark0 = np.array([0.0, 5.0, 0.0])
-PARK_SPACING = 0.3
 
 
 def task_scenario(scenario: str | Scenario, object_set: str, count: int, seed: int, drop_box: bool) -> Scenario:
@@ -352,11 +347,7 @@ class PrimitiveEnv(gym.Env):
 
     def _park(self, i: int) -> None:
         """Take object i out of the scene: to its parking spot, at rest, locked, out of play."""
-        plant_context = self._plant_context()
-        body = self._bodies[i]
-        self.station.plant.SetFreeBodyPose(plant_context, body, RigidTransform(p_WPark0 + [0.0, i * PARK_SPACING, 0.0]))
-        self.station.plant.SetFreeBodySpatialVelocity(plant_context, body, SpatialVelocity(np.zeros(3), np.zeros(3)))
-        body.Lock(plant_context)
+        objects.park(self.station.plant, self._plant_context(), self._bodies[i], i)
         self._in_play[i] = False
 
     def _in_workspace(self, p_WO: np.ndarray, workspace: Workspace) -> np.ndarray:
