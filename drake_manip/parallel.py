@@ -14,6 +14,7 @@ every seed is counted exactly once.
 from __future__ import annotations
 
 import argparse
+import contextlib
 import multiprocessing
 import os
 from collections import Counter, deque
@@ -168,33 +169,44 @@ def _import_ray():
     return ray
 
 
-def _run_ray(fn, seeds, workers: int | None, address: str, max_retries: int, deliver) -> None:
-    """Submit one Ray task per seed, at most `workers` in flight; Ray re-runs a task whose worker or
-    node died (`max_retries`), and the task's single result is what counts."""
+@contextlib.contextmanager
+def ray_session(address: str, cpus: int | None = None):
+    """Ray, connected to `address` for the block: "local" starts a private cluster of `cpus` CPUs
+    (default all of this machine's), anything else goes to `ray.init(address=...)`. A connection
+    the caller already made is used as it is; only one made here is shut down at the end."""
     ray = _import_ray()
     started = not ray.is_initialized()
     if started and address == "local":
-        ray.init(address="local", num_cpus=workers or os.cpu_count(), include_dashboard=False,
+        ray.init(address="local", num_cpus=cpus or os.cpu_count(), include_dashboard=False,
                  object_store_memory=LOCAL_OBJECT_STORE_BYTES)
     elif started:
         ray.init(address=address)
-    task = ray.remote(num_cpus=1, max_retries=max_retries)(_call)
-    limit = workers or max(1, int(ray.cluster_resources().get("CPU", 1)))
-    queue, in_flight = deque(seeds), {}
     try:
-        while queue or in_flight:
-            while queue and len(in_flight) < limit:
-                seed = queue.popleft()
-                in_flight[task.remote(fn, seed)] = seed
-            ready, _ = ray.wait(list(in_flight), num_returns=1)
-            seed = in_flight.pop(ready[0])
-            try:
-                result = ray.get(ready[0])
-            except ray.exceptions.WorkerCrashedError as e:
-                raise WorkerDied(f"episode(s) {[seed]} lost their worker on each of {max_retries + 1} tries") from e
-            deliver(seed, result)
+        yield ray
     finally:
-        for ref in in_flight:
-            ray.cancel(ref)
         if started:
             ray.shutdown()
+
+
+def _run_ray(fn, seeds, workers: int | None, address: str, max_retries: int, deliver) -> None:
+    """Submit one Ray task per seed, at most `workers` in flight; Ray re-runs a task whose worker or
+    node died (`max_retries`), and the task's single result is what counts."""
+    with ray_session(address, workers) as ray:
+        task = ray.remote(num_cpus=1, max_retries=max_retries)(_call)
+        limit = workers or max(1, int(ray.cluster_resources().get("CPU", 1)))
+        queue, in_flight = deque(seeds), {}
+        try:
+            while queue or in_flight:
+                while queue and len(in_flight) < limit:
+                    seed = queue.popleft()
+                    in_flight[task.remote(fn, seed)] = seed
+                ready, _ = ray.wait(list(in_flight), num_returns=1)
+                seed = in_flight.pop(ready[0])
+                try:
+                    result = ray.get(ready[0])
+                except ray.exceptions.WorkerCrashedError as e:
+                    raise WorkerDied(f"episode(s) {[seed]} lost their worker on each of {max_retries + 1} tries") from e
+                deliver(seed, result)
+        finally:
+            for ref in in_flight:
+                ray.cancel(ref)

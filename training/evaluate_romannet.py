@@ -1,17 +1,21 @@
 """Evaluate RoManNet weights on a task with the test protocol of REFERENCE §6.
 
     python training/evaluate_romannet.py --weights runs/romannet_clutter/romannet.safetensors \
-        --task clutter --runs 30 [--num-objects 30] [--case N] [--out results.json] [--card]
+        --task clutter --runs 30 [--num-objects 30] [--case N] [--out results.json] [--card] \
+        [--workers N] [--ray-address ADDR]
 Greedy policy (among the same action candidates as in training), the weights reloaded from the
 file at the start of every run; per case: completion rate, pick success and action efficiency
 (drake_manip.evaluation.rl_metrics). Arrangements run all 11 cases unless --case is given; clutter
 tests on 30 objects by default (training used 10). Prints a table and writes JSON (--out, default
-beside the weights); --card appends the table to the weights' model card.
+beside the weights); --card appends the table to the weights' model card. Each run builds its own
+env from its seed (drake_manip.rl.evaluation), so --workers / --ray-address (as for the grasping
+protocols) give the sequential results, run for run.
 """
 
 from __future__ import annotations
 
 import argparse
+import functools
 import json
 import math
 import os
@@ -19,16 +23,11 @@ from pathlib import Path
 
 os.environ.setdefault("DRAKE_ALLOW_NETWORK", "none")
 
-import torch  # noqa: E402
-
 from drake_manip.envs.arrangements import NUM_CASES  # noqa: E402
 from drake_manip.evaluation.rl_metrics import summarize  # noqa: E402
-from drake_manip.models.romannet import load_romannet  # noqa: E402
-from drake_manip.rl.agent import Agent  # noqa: E402
-from drake_manip.rl.training import (  # noqa: E402
-    EVAL_STREAM, TASKS, append_card_section, card_path, command_line, episode_seed, make_env, metrics_table,
-    run_greedy_episode,
-)
+from drake_manip.parallel import add_arguments, check_backend, run_episodes  # noqa: E402
+from drake_manip.rl.evaluation import EvalSettings, run_test  # noqa: E402
+from drake_manip.rl.training import TASKS, append_card_section, card_path, command_line, metrics_table  # noqa: E402
 
 #: Test sizes per task when --num-objects is not given (REFERENCE §6: clutter tests on 30 objects).
 TEST_OBJECTS = {"clutter": 30, "stacking": 10, "suction": 10, "arrangements": 0}
@@ -39,6 +38,11 @@ def json_ready(obj):
     if isinstance(obj, dict):
         return {k: json_ready(v) for k, v in obj.items()}
     return None if isinstance(obj, float) and math.isnan(obj) else obj
+
+
+def case_name(task: str, case: int | None) -> str:
+    """The results' section of a case: "case N" (arrangements), else the task."""
+    return f"case {case}" if case else task
 
 
 def parse_args(argv=None) -> argparse.Namespace:
@@ -56,30 +60,35 @@ def parse_args(argv=None) -> argparse.Namespace:
     p.add_argument("--device", default=None)
     p.add_argument("--out", type=Path, help="JSON results (default: <weights stem>_eval_<task>.json beside the weights)")
     p.add_argument("--card", action="store_true", help="append the results to the weights' model card")
-    return p.parse_args(argv)
+    add_arguments(p)
+    args = p.parse_args(argv)
+    try:
+        check_backend(args.workers, args.ray_address)
+    except (ValueError, ImportError) as e:
+        p.error(str(e))
+    if not args.weights.exists():
+        p.error(f"weights file {args.weights} not found")
+    return args
 
 
 def main(argv=None) -> dict:
     args = parse_args(argv)
-    torch.set_num_threads(args.threads)
     cases = ([args.case] if args.case else list(range(1, NUM_CASES + 1))) if args.task == "arrangements" else [None]
     num_objects = args.num_objects or TEST_OBJECTS[args.task]
-    results, all_runs = {}, []
-    for case in cases:
-        name = f"case {case}" if case else args.task
-        env = make_env(args.task, num_objects=num_objects, object_set=args.object_set, case=case or 1,
-                       goal_height=args.goal_height, max_actions=args.max_actions, object_seed=args.seed)
-        runs = []
-        try:
-            for run in range(args.runs):
-                agent = Agent(load_romannet(args.weights, args.device), args.device)  # weights reset at each run
-                runs.append(run_greedy_episode(env, agent, args.task, episode_seed(args.seed, run, EVAL_STREAM)))
-                print(f"{name} run {run + 1}/{args.runs}: {runs[-1].done_reason} after {runs[-1].actions} actions",
-                      flush=True)
-        finally:
-            env.close()
-        results[name] = summarize(runs)
-        all_runs += runs
+    settings = EvalSettings(weights=args.weights.resolve(), task=args.task, num_objects=num_objects,
+                            object_set=args.object_set, goal_height=args.goal_height, max_actions=args.max_actions,
+                            seed=args.seed, threads=args.threads, device=args.device)
+    keys = [(case, run) for case in cases for run in range(args.runs)]
+
+    def progress(key, log) -> None:
+        print(f"{case_name(args.task, key[0])} run {key[1] + 1}/{args.runs}: {log.done_reason} after "
+              f"{log.actions} actions", flush=True)
+
+    logs = dict(zip(keys, run_episodes(functools.partial(run_test, settings), keys, workers=args.workers,
+                                       ray_address=args.ray_address, progress=progress)))
+    results = {case_name(args.task, case): summarize([logs[(case, run)] for run in range(args.runs)])
+               for case in cases}
+    all_runs = list(logs.values())
     overall = summarize(all_runs)
     if len(cases) > 1:
         overall["cases_fully_completed"] = sum(r["completion_rate"] == 1.0 for r in results.values())
@@ -90,7 +99,8 @@ def main(argv=None) -> dict:
     out = args.out or args.weights.with_name(f"{args.weights.stem}_eval_{args.task}.json")
     report = {"weights": str(args.weights), "task": args.task, "runs_per_case": args.runs,
               "num_objects": num_objects if args.task != "arrangements" else None, "seed": args.seed,
-              "command": command, "results": results}
+              "command": command, "results": results,
+              "runs": [{"case": case, "run": run, **log.to_dict()} for (case, run), log in logs.items()]}
     out.write_text(json.dumps(json_ready(report), indent=2))
     print(f"wrote {out}")
     if args.card:

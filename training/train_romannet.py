@@ -2,18 +2,30 @@
 
     python training/train_romannet.py --task clutter --iterations 300 --out runs/romannet_clutter \
         [--resume] [--reward base|tp|tpg] [--exploration egreedy|lae] [--network romannet|pac] \
-        [--seed 0] [--num-objects 10] [--checkpoint-every 25]
+        [--seed 0] [--num-objects 10] [--checkpoint-every 25] [--actors N [--ray-address ADDR]]
 Writes to --out: checkpoint.safetensors + replay-NNNNNN.npz (every --checkpoint-every iterations
 and at the end, atomically), romannet.safetensors with its model card romannet.md,
 learning_curve.csv/.png and TensorBoard events (tensorboard/). `--resume` continues a killed run
 from its last checkpoint with the stored settings (it loses at most one checkpoint interval and
 starts a new episode); `--iterations` is the total to reach. See drake_manip.rl.training.
+
+By default one process acts and learns in turn: one iteration is one env step and one learning
+step. `--actors N` splits the two, Ape-X style (drake_manip.rl.actors, needs the [ray] extra): N
+Ray actors, one CPU each, step envs of their own and send their transitions to this process, the
+learner, which owns the prioritized replay, learns and checkpoints. An iteration is then one
+learner update per transition received (--iterations counts transitions learnt from; those in
+flight at the end are dropped). Actors refresh their weights and exploration state every
+--sync-every steps of theirs and at each new episode. `--ray-address` as for the evaluation
+commands: 'local' (default) starts a private cluster of N CPUs here, 'auto' or HOST:6379 joins a
+cluster. A checkpoint resumes with or without actors.
 """
 
 from __future__ import annotations
 
 import argparse
 import dataclasses as dc
+import functools
+import importlib.util
 import json
 import os
 import sys
@@ -22,6 +34,8 @@ from pathlib import Path
 os.environ.setdefault("DRAKE_ALLOW_NETWORK", "none")
 
 from drake_manip.checkpoint import load_checkpoint  # noqa: E402
+from drake_manip.parallel import RAY_HINT  # noqa: E402
+from drake_manip.rl.actors import SYNC_EVERY, ActorPool  # noqa: E402
 from drake_manip.rl.training import (  # noqa: E402
     CHECKPOINT, EXPLORATIONS, NETWORKS, REWARDS, TASKS, TrainConfig, Trainer,
 )
@@ -31,7 +45,8 @@ CONFIG_FIELDS = [f.name for f in dc.fields(TrainConfig)]
 
 
 def parse_args(argv=None) -> argparse.Namespace:
-    p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0], epilog=__doc__.split("\n\n", 2)[2],
+                                formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("--out", type=Path, required=True)
     p.add_argument("--iterations", type=int, required=True, help="total training iterations to reach")
     p.add_argument("--resume", action="store_true", help="continue the run saved in --out (if any)")
@@ -39,6 +54,13 @@ def parse_args(argv=None) -> argparse.Namespace:
     p.add_argument("--threads", type=int, default=1, help="torch CPU threads")
     p.add_argument("--device", default=None, help="torch device (default: cuda if present, else cpu)")
     p.add_argument("--no-progress", action="store_true", help="no progress bar or per-iteration lines")
+    p.add_argument("--actors", type=int, default=None,
+                   help="Ray actors stepping envs for this learner (default: none, one process acts and learns)")
+    p.add_argument("--ray-address", default=None,
+                   help="with --actors: 'local' (default) starts a cluster of --actors CPUs here; 'auto' or "
+                        "HOST:6379 joins one started with `ray start`")
+    p.add_argument("--sync-every", type=int, default=SYNC_EVERY,
+                   help=f"with --actors: steps an actor takes between weight refreshes (default {SYNC_EVERY})")
     # Run settings (TrainConfig): None means "the default", or with --resume "as stored".
     p.add_argument("--task", choices=TASKS)
     p.add_argument("--reward", choices=REWARDS)
@@ -55,7 +77,16 @@ def parse_args(argv=None) -> argparse.Namespace:
     p.add_argument("--batch-size", type=int)
     p.add_argument("--replay-capacity", type=int)
     p.add_argument("--curve-window", type=int, help="iterations of the rolling learning-curve means")
-    return p.parse_args(argv)
+    args = p.parse_args(argv)
+    if args.actors is None and args.ray_address is not None:
+        p.error("--ray-address needs --actors")
+    if args.actors is not None and args.actors < 1:
+        p.error(f"--actors must be at least 1, got {args.actors}")
+    if args.sync_every < 1:
+        p.error(f"--sync-every must be at least 1, got {args.sync_every}")
+    if args.actors is not None and importlib.util.find_spec("ray") is None:
+        p.error(f"--actors runs on Ray, which is not installed; {RAY_HINT}")
+    return args
 
 
 def make_trainer(args: argparse.Namespace) -> Trainer:
@@ -80,8 +111,15 @@ def main(argv=None) -> dict:
     trainer = make_trainer(args)
     if trainer.iteration:
         print(f"resumed {args.out} at iteration {trainer.iteration} (a new episode starts)", flush=True)
+    run = functools.partial(trainer.run, args.iterations, checkpoint_every=args.checkpoint_every,
+                            progress=not args.no_progress)
     try:
-        summary = trainer.run(args.iterations, checkpoint_every=args.checkpoint_every, progress=not args.no_progress)
+        if args.actors is None:
+            summary = run()
+        else:
+            with ActorPool(trainer, args.actors, ray_address=args.ray_address or "local",
+                           sync_every=args.sync_every) as pool:
+                summary = run(experience=pool.experience())
     finally:
         trainer.close()
     print(json.dumps({"iteration": trainer.iteration, **summary}, indent=2), flush=True)

@@ -4,6 +4,10 @@ One iteration is one primitive in the env and one SGD step: choose an action (th
 else the greedy argmax), execute it, compute the reward, store the transition, sample a batch from
 the rank-based replay (importance weights with its fixed β), learn, write the batch's |TD errors|
 back as priorities, and step the explorer with the TD loss (LAE follows it; ε-greedy decays).
+The two halves are apart: an :class:`Actor` chooses, executes and rewards an action and reports it
+as an :class:`Experience`; :meth:`Trainer.learn` does the rest. The trainer steps its own actor,
+or learns from actors in other processes (:mod:`drake_manip.rl.actors`), one iteration per
+experience received.
 
 Actions are chosen among candidates (:func:`candidate_mask`), greedy and explored alike: holding
 an object, only a place; otherwise a pick on an occupied heightmap cell or a push starting on free
@@ -39,7 +43,7 @@ import os
 import shlex
 import sys
 from pathlib import Path
-from typing import Mapping
+from typing import Iterator, Mapping
 
 import numpy as np
 import torch
@@ -205,6 +209,104 @@ def run_greedy_episode(env: PrimitiveEnv, agent: Agent, task: str, seed: int) ->
     return log
 
 
+# ---- acting ----------------------------------------------------------------------------------
+def config_env(config: TrainConfig) -> PrimitiveEnv:
+    """The env a training run steps: the task and sizes of `config`, objects seeded by its seed."""
+    return make_env(config.task, num_objects=config.num_objects, object_set=config.object_set, case=config.case,
+                    goal_height=config.goal_height, max_actions=config.max_actions, object_seed=config.seed)
+
+
+def config_agent(config: TrainConfig, env: PrimitiveEnv, device: str | None = None) -> Agent:
+    """A freshly initialised agent of `config`'s network and reward, sized to `env`'s heightmaps
+    (its weights come from torch's global RNG)."""
+    model = RoManNet(config.channels, pac=config.network == "pac", blocks=config.blocks,
+                     input_size=env.obs_workspace.shape[0])
+    return Agent(model, device, spread=GaussianSpread() if config.reward == "tpg" else None)
+
+
+def config_explorer(config: TrainConfig) -> LossAdjustedExploration | EpsilonGreedy:
+    """The exploration schedule of `config`, at its start."""
+    return LossAdjustedExploration() if config.exploration == "lae" else EpsilonGreedy()
+
+
+@dc.dataclass
+class Experience:
+    """One executed step as an actor reports it to the learner: the transition to store, and what
+    the history keeps of acting (the explorer's rate when the action was chosen, the episode that
+    this step finished, if any)."""
+
+    transition: Transition
+    success: bool
+    exploration_rate: float
+    explored: bool
+    info: dict
+    episode_finished: EpisodeLog | None
+
+
+@dc.dataclass
+class SimFailure:
+    """A step whose simulation raised: dropped, with its episode abandoned (module docstring)."""
+
+    episode: int
+    message: str
+
+
+class Actor:
+    """The acting half of training: steps one env with the agent, explorer and numpy Generator it
+    is given (it never changes the first two), one episode of the run's seeded sequence at a time,
+    and reports every step as an :class:`Experience` (or :class:`SimFailure`) for a learner."""
+
+    def __init__(self, config: TrainConfig, env: PrimitiveEnv, agent: Agent, explorer, rng: np.random.Generator):
+        self.config, self.env, self.agent, self.explorer, self.rng = config, env, agent, explorer, rng
+        self.episode_index: int | None = None
+        self.abandon()
+
+    @property
+    def idle(self) -> bool:
+        """True when no episode is running: the next :meth:`step` needs :meth:`start_episode`."""
+        return self._obs is None
+
+    def start_episode(self, index: int) -> None:
+        """Reset the env to episode `index` of the run (seed :func:`episode_seed`)."""
+        self._obs, self._info = self.env.reset(seed=episode_seed(self.config.seed, index))
+        self.episode_index = index
+        self._episode = EpisodeLog(episode_ideal(self.config.task, self.env, self._info))
+        self._prev_q, self._progress = None, progress_reference(self._info)
+
+    def abandon(self) -> None:
+        """Drop the running episode (a resume, a failed simulation): the env state is not kept."""
+        self._obs = self._info = self._episode = self._prev_q = None
+        self._progress = 0.0
+
+    def step(self) -> Experience | SimFailure:
+        """Choose an action (the explorer's draw, else greedy), execute it, and return its
+        transition and reward. Drake raising mid-primitive (seen: non-finite poses after the
+        contact solve diverged) loses the env's state: the episode is abandoned, a SimFailure returned."""
+        if self.idle:
+            raise RuntimeError("no episode is running: call start_episode first")
+        obs, prev_q = self._obs, self._prev_q
+        rate = self.explorer.rate
+        try:
+            action, next_obs, terminated, truncated, info = act_and_step(
+                self.env, self.agent, obs, self._info, prev_q, self.explorer, self.rng)
+        except RuntimeError as error:
+            self.abandon()
+            return SimFailure(self.episode_index, str(error))
+        reward = step_reward(self.config.reward, info, self._progress)
+        if self.agent.model.pac and prev_q is None:
+            prev_q = np.zeros(obs["depth"].shape, np.float32)  # what the net saw: no previous action
+        transition = Transition(obs["color"], obs["depth"], action.primitive, action.row, action.col, info["theta"],
+                                reward, next_obs["color"], next_obs["depth"], bool(terminated), prev_q)
+        self._episode.record(info["primitive"], info["success"], info["done_reason"])
+        finished = self._episode if terminated or truncated else None
+        if finished is not None:
+            self.abandon()
+        else:
+            self._obs, self._info = next_obs, info
+            self._prev_q, self._progress = next_prev_q(self.agent, action), progress_reference(info)
+        return Experience(transition, bool(info["success"]), rate, action.explored, info, finished)
+
+
 # ---- model cards ------------------------------------------------------------------------------
 def _cell(value) -> str:
     if isinstance(value, float):
@@ -260,7 +362,9 @@ def command_line() -> str:
 
 # ---- the trainer -----------------------------------------------------------------------------
 class Trainer:
-    """Trains a RoManNet on one task env; writes everything to `out` (module docstring).
+    """Trains a RoManNet on one task env; writes everything to `out` (module docstring). Its own
+    :class:`Actor` (``actor``) shares its env, agent, explorer and Generator: stepped by
+    :meth:`step` and :meth:`run`, unless :meth:`run` is fed by actors elsewhere.
 
     Seeds torch's global RNG with the config's seed (the nets' initial weights). `device` None uses
     CUDA when present; `threads` sets torch's CPU threads (1: on shared cores, thread contention
@@ -276,84 +380,70 @@ class Trainer:
         torch.manual_seed(config.seed)
         self.config, self.out = config, Path(out)
         self.commands = [command or command_line()]
-        self.env = make_env(config.task, num_objects=config.num_objects, object_set=config.object_set,
-                            case=config.case, goal_height=config.goal_height, max_actions=config.max_actions,
-                            object_seed=config.seed)
-        model = RoManNet(config.channels, pac=config.network == "pac", blocks=config.blocks,
-                         input_size=self.env.obs_workspace.shape[0])
-        self.agent = Agent(model, device, spread=GaussianSpread() if config.reward == "tpg" else None)
-        self.replay = RankBasedReplay(config.replay_capacity, shape=self.env.obs_workspace.shape, with_prev_q=model.pac)
-        self.explorer = LossAdjustedExploration() if config.exploration == "lae" else EpsilonGreedy()
+        self.env = config_env(config)
+        self.agent = config_agent(config, self.env, device)
+        self.replay = RankBasedReplay(config.replay_capacity, shape=self.env.obs_workspace.shape,
+                                      with_prev_q=self.agent.model.pac)
+        self.explorer = config_explorer(config)
         self.rng = np.random.default_rng(config.seed)
+        self.actor = Actor(config, self.env, self.agent, self.explorer, self.rng)
         self.iteration = 0
         self.episodes_started = 0
         self.history: dict[str, list] = {k: [] for k in self.HISTORY}
         self.episodes: list[EpisodeLog] = []  # finished episodes
         self.sim_failures: list[dict] = []  # dropped steps: iteration, episode index, Drake's message
-        self._episode: EpisodeLog | None = None
-        self._obs = self._info = self._prev_q = None
-        self._progress = 0.0
         self._writer = None
 
     # ---- one iteration ------------------------------------------------------------------------
-    def _start_episode(self) -> None:
-        self._obs, self._info = self.env.reset(seed=episode_seed(self.config.seed, self.episodes_started))
+    def claim_episode(self) -> int:
+        """The index of the next episode of the run's seeded sequence, counted as started."""
         self.episodes_started += 1
-        self._episode = EpisodeLog(episode_ideal(self.config.task, self.env, self._info))
-        self._prev_q, self._progress = None, progress_reference(self._info)
+        return self.episodes_started - 1
+
+    def act(self) -> Experience | SimFailure:
+        """One step of this trainer's own actor, starting the next episode when it has none."""
+        if self.actor.idle:
+            self.actor.start_episode(self.claim_episode())
+        return self.actor.step()
 
     def step(self) -> dict | None:
-        """Run one training iteration; return what it did (the history entry plus the step's info),
-        or None if the simulation failed and the step was dropped (:meth:`_drop_failed_step`)."""
-        if self._obs is None:
-            self._start_episode()
-        obs, prev_q = self._obs, self._prev_q
-        rate = self.explorer.rate
-        try:
-            action, next_obs, terminated, truncated, info = act_and_step(
-                self.env, self.agent, obs, self._info, prev_q, self.explorer, self.rng)
-        except RuntimeError as error:
-            self._drop_failed_step(error)
-            return None
-        reward = step_reward(self.config.reward, info, self._progress)
-        if self.agent.model.pac and prev_q is None:
-            prev_q = np.zeros(obs["depth"].shape, np.float32)  # what the net saw: no previous action
-        self.replay.add(Transition(obs["color"], obs["depth"], action.primitive, action.row, action.col, info["theta"],
-                                   reward, next_obs["color"], next_obs["depth"], bool(terminated), prev_q))
+        """Run one training iteration (act, then :meth:`absorb`); return what it did, or None if
+        the simulation failed and the step was dropped."""
+        return self.absorb(self.act())
+
+    def absorb(self, item: Experience | SimFailure) -> dict | None:
+        """Learn from one actor step: an Experience makes one iteration (:meth:`learn`); a
+        SimFailure is recorded, and MAX_SIM_FAILURES in a row (no iteration between them) re-raise."""
+        if isinstance(item, Experience):
+            return self.learn(item)
+        self.sim_failures.append({"iteration": self.iteration, "episode": item.episode, "message": item.message})
+        if sum(f["iteration"] == self.iteration for f in self.sim_failures) >= MAX_SIM_FAILURES:
+            raise RuntimeError(f"the simulation failed {MAX_SIM_FAILURES} times in a row at iteration "
+                               f"{self.iteration}; last: {item.message}")
+        return None
+
+    def learn(self, experience: Experience) -> dict:
+        """Store the transition, take one SGD step on a replay batch, write its priorities back,
+        step the explorer with the TD loss, record the iteration; return the history entry plus the
+        step's info and finished episode."""
+        self.replay.add(experience.transition)
         batch = self.replay.sample(min(self.config.batch_size, len(self.replay)), self.rng)
         learned = self.agent.learn(batch)
         self.replay.update_priorities(batch.indices, learned.td_errors)
         self.explorer.step(learned.td_loss)
 
         self.iteration += 1
-        self._episode.record(info["primitive"], info["success"], info["done_reason"])
-        ended = terminated or truncated
-        entry = {"primitive": PRIMITIVES.index(action.primitive), "success": bool(info["success"]), "reward": reward,
-                 "loss": learned.loss, "td_loss": learned.td_loss, "exploration_rate": rate,
-                 "explored": action.explored,
-                 "completed_ideal": self._episode.ideal_actions if ended and self._episode.completed else 0}
+        finished = experience.episode_finished
+        entry = {"primitive": PRIMITIVES.index(experience.transition.primitive), "success": experience.success,
+                 "reward": experience.transition.reward, "loss": learned.loss, "td_loss": learned.td_loss,
+                 "exploration_rate": experience.exploration_rate, "explored": experience.explored,
+                 "completed_ideal": finished.ideal_actions if finished is not None and finished.completed else 0}
         for k, v in entry.items():
             self.history[k].append(v)
-        finished = self._episode if ended else None
-        if ended:
-            self.episodes.append(self._episode)
-            self._obs = self._info = self._episode = None
-        else:
-            self._obs, self._info = next_obs, info
-            self._prev_q, self._progress = next_prev_q(self.agent, action), progress_reference(info)
+        if finished is not None:
+            self.episodes.append(finished)
         self._log(entry, finished)
-        return {**entry, "info": info, "episode_finished": finished}
-
-    def _drop_failed_step(self, error: RuntimeError) -> None:
-        """Drake raised mid-primitive (seen: non-finite poses after the contact solve diverged). The
-        env's state is lost, so the step is dropped and its episode abandoned, as at a resume; the
-        next step resets the env. The failure is recorded; MAX_SIM_FAILURES in a row re-raise."""
-        self.sim_failures.append({"iteration": self.iteration, "episode": self.episodes_started - 1,
-                                  "message": str(error)})
-        self._obs = self._info = self._episode = self._prev_q = None
-        if sum(f["iteration"] == self.iteration for f in self.sim_failures) >= MAX_SIM_FAILURES:
-            raise RuntimeError(f"the simulation failed {MAX_SIM_FAILURES} times in a row at iteration "
-                               f"{self.iteration}") from error
+        return {**entry, "info": experience.info, "episode_finished": finished}
 
     def rolling(self) -> tuple[float, float]:
         """Action success and action efficiency over the last `curve_window` iterations."""
@@ -380,9 +470,12 @@ class Trainer:
                     add(f"episode/{k}", stats[k], it)
 
     # ---- running, saving, resuming -------------------------------------------------------------
-    def run(self, iterations: int, *, checkpoint_every: int = 25, progress: bool = True) -> dict:
+    def run(self, iterations: int, *, checkpoint_every: int = 25, progress: bool = True,
+            experience: Iterator[Experience | SimFailure] | None = None) -> dict:
         """Train until `iterations` iterations in all (counting those before a resume), with a
-        checkpoint every `checkpoint_every` and at the end; return :meth:`summary`."""
+        checkpoint every `checkpoint_every` and at the end; return :meth:`summary`. The steps come
+        from this trainer's own actor, or from `experience` (e.g. :mod:`drake_manip.rl.actors`):
+        one iteration per Experience absorbed."""
         from torch.utils.tensorboard import SummaryWriter
         from tqdm import tqdm
 
@@ -392,8 +485,9 @@ class Trainer:
         self._writer = SummaryWriter(str(self.out / "tensorboard"), purge_step=self.iteration + 1 if self.iteration else None)
         bar = tqdm(total=iterations, initial=self.iteration, disable=not progress, desc="RoManNet", mininterval=5.0)
         try:
+            steps = iter(self.act, None) if experience is None else experience
             while self.iteration < iterations:
-                done = self.step()
+                done = self.absorb(next(steps))
                 if done is None:
                     failure = self.sim_failures[-1]
                     bar.write(f"simulation failed in episode {failure['episode']} (seed "
@@ -451,7 +545,7 @@ class Trainer:
         self.episodes = [EpisodeLog.from_dict(e) for e in state["episodes"]]
         self.commands = [*state["commands"], self.commands[-1]]
         self.sim_failures = list(state["sim_failures"])
-        self._obs = self._info = self._episode = self._prev_q = None
+        self.actor.abandon()
 
     def save(self) -> Path:
         """Write the checkpoint set (module docstring), replay first, atomically; return the checkpoint path."""

@@ -1,6 +1,7 @@
 """The RoManNet CLIs end to end on a tiny env: a training run killed with SIGKILL resumes from its
-last checkpoint; flags that contradict the stored run are refused; evaluation writes its report.
-Only the killed run is a subprocess; the rest call the scripts' `main` in this process (each
+last checkpoint; flags that contradict the stored run are refused; evaluation writes its report,
+and on two worker processes gives the sequential runs exactly. Only the killed run and the
+evaluation's workers are subprocesses; the rest call the scripts' `main` in this process (each
 fresh interpreter costs seconds of imports on shared cores)."""
 
 import contextlib
@@ -79,3 +80,14 @@ def test_evaluation_reports_metrics_and_extends_the_model_card(killed_and_resume
     assert set(metrics) >= {"completion_rate", "pick_success", "action_efficiency"}
     assert "completion_rate" in capsys.readouterr().out
     assert "## Evaluation: clutter" in (out / "romannet.md").read_text()
+
+
+def test_evaluation_on_two_worker_processes_equals_the_sequential_one(killed_and_resumed, tmp_path, script):
+    out, _, _ = killed_and_resumed
+    evaluate = script("training/evaluate_romannet.py").main
+    common = ["--weights", str(out / "romannet.safetensors"), "--task", "clutter", "--num-objects", "2",
+              "--object-set", "cubes", "--runs", "3", "--max-actions", "2", "--seed", "5"]
+    sequential = evaluate([*common, "--workers", "1", "--out", str(tmp_path / "sequential.json")])
+    parallel = evaluate([*common, "--workers", "2", "--out", str(tmp_path / "parallel.json")])
+    assert [r["run"] for r in parallel["runs"]] == [0, 1, 2]
+    assert parallel["runs"] == sequential["runs"] and parallel["results"] == sequential["results"]

@@ -1,0 +1,48 @@
+"""RoManNet's test protocol (REFERENCE §6) as one run per key, for `drake_manip.parallel`.
+
+A test run is a pure function of its settings and key (case, run): it builds its own env, loads
+the weights afresh (no learning carries over between runs) and acts greedily from the scene of
+`episode_seed(seed, run, EVAL_STREAM)`. So runs spread over processes or Ray workers give the
+sequential results, run for run.
+"""
+
+from __future__ import annotations
+
+import dataclasses as dc
+from pathlib import Path
+
+import torch
+
+from drake_manip.evaluation.rl_metrics import EpisodeLog
+from drake_manip.models.romannet import load_romannet
+from drake_manip.rl.agent import Agent
+from drake_manip.rl.training import EVAL_STREAM, episode_seed, make_env, run_greedy_episode
+
+
+@dc.dataclass(frozen=True)
+class EvalSettings:
+    """What every test run of an evaluation shares: small and picklable, so any worker rebuilds
+    the same env from it. `weights` must exist at this path wherever the run executes."""
+
+    weights: Path
+    task: str
+    num_objects: int
+    object_set: str | None
+    goal_height: int
+    max_actions: int | None
+    seed: int
+    threads: int = 1
+    device: str | None = None
+
+
+def run_test(settings: EvalSettings, key: tuple[int | None, int]) -> EpisodeLog:
+    """Test run `key[1]` of arrangements case `key[0]` (None for the other tasks)."""
+    case, run = key
+    torch.set_num_threads(settings.threads)  # in every process alike: the greedy argmax must not depend on it
+    env = make_env(settings.task, num_objects=settings.num_objects, object_set=settings.object_set, case=case or 1,
+                   goal_height=settings.goal_height, max_actions=settings.max_actions, object_seed=settings.seed)
+    try:
+        agent = Agent(load_romannet(settings.weights, settings.device), settings.device)
+        return run_greedy_episode(env, agent, settings.task, episode_seed(settings.seed, run, EVAL_STREAM))
+    finally:
+        env.close()
