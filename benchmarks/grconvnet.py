@@ -28,6 +28,7 @@ from drake_manip.models.grconvnet import INPUT_SIZE, GRConvNet, compute_loss  # 
 from drake_manip.models.grconvnet_training import make_optimizer  # noqa: E402
 from drake_manip.models.optimize import (  # noqa: E402
     BACKENDS,
+    bf16_available,
     onnx_available,
     optimize_for_inference,
     preferred_backend,
@@ -46,6 +47,8 @@ def _backends(device: torch.device) -> list[str]:
     names = [b for b in BACKENDS if b != "auto"]
     if device.type != "cpu" or not onnx_available():
         names.remove("onnx")
+    if not bf16_available(device):
+        names.remove("bf16")
     return names
 
 

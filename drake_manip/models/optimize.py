@@ -1,10 +1,12 @@
 """Fast inference of a GR-ConvNet on CPU (and CUDA): the eval-mode network rewritten with the same
 output (batch norm folded into the convolutions, transposed convolutions as plain ones, the last
-decoder layer merged with the heads), in channels-last memory, run eagerly, by torch.compile or by
-ONNX Runtime.
+decoder layer merged with the heads), in channels-last memory, run eagerly, by torch.compile, by
+ONNX Runtime, or eagerly in bfloat16.
 
-Every backend returns the same :class:`GraspMaps` as the eager model in eval mode, within 1e-4, and
-is a snapshot of the weights at the time it is built: train the model further and build it again.
+The float32 backends return the same :class:`GraspMaps` as the eager model in eval mode, within
+1e-4; ``bf16`` within bfloat16's rounding (8 significant bits: a few 1e-3 relative to the largest
+activation). Each is a snapshot of the weights at the time it is built: train the model further
+and build it again.
 """
 
 from __future__ import annotations
@@ -21,7 +23,7 @@ from torch import nn
 from drake_manip.models.grconvnet import INPUT_SIZE, GraspMaps, GRConvNet
 
 #: Backend names accepted by :func:`optimize_for_inference`.
-BACKENDS = ("auto", "eager", "folded", "compile", "onnx")
+BACKENDS = ("auto", "eager", "folded", "compile", "onnx", "bf16")
 
 _CONVOLUTIONS = (nn.Conv2d, nn.ConvTranspose2d)
 
@@ -272,6 +274,22 @@ def _onnx_session(model: nn.Module, example: torch.Tensor) -> Callable[[torch.Te
     return lambda x: [torch.from_numpy(y) for y in session.run(None, {"x": x.contiguous().numpy()})]
 
 
+def _bfloat16(model: nn.Module) -> Callable[[torch.Tensor], tuple]:
+    """``model`` in bfloat16 and channels-last, fed float32 and returning float32: on CPUs with
+    AMX or AVX-512 BF16 oneDNN runs these convolutions several times faster than in float32."""
+    model = model.to(torch.bfloat16).to(memory_format=torch.channels_last)
+    return lambda x: tuple(y.float() for y in model(x.to(torch.bfloat16).contiguous(memory_format=torch.channels_last)))
+
+
+def bf16_available(device: torch.device | str) -> bool:
+    """Whether ``device`` runs bfloat16 convolutions natively (a CUDA GPU that supports it, or a
+    CPU whose oneDNN has bf16 kernels); elsewhere the ``bf16`` backend would be emulated and slow."""
+    device = torch.device(device)
+    if device.type == "cuda":
+        return torch.cuda.is_available() and torch.cuda.is_bf16_supported()
+    return device.type == "cpu" and torch.backends.mkldnn.is_available() and torch.ops.mkldnn._is_mkldnn_bf16_supported()
+
+
 def onnx_available() -> bool:
     """Whether the ``onnx`` backend can run here: the ``onnx`` extra (onnx, onnxruntime) is installed."""
     return all(importlib.util.find_spec(name) is not None for name in ("onnx", "onnxruntime"))
@@ -291,7 +309,8 @@ def optimize_for_inference(model: GRConvNet, backend: str = "auto") -> Inference
     Backends: ``eager`` (a copy of the model in eval mode: the reference), ``folded``
     (:func:`inference_graph` in channels-last), ``compile`` (that, compiled by inductor with frozen
     weights; needs a C++ compiler on CPU), ``onnx`` (that, run by ONNX Runtime; CPU only, needs the
-    ``onnx`` extra) and ``auto`` (:func:`preferred_backend`).
+    ``onnx`` extra), ``bf16`` (:func:`inference_graph` in bfloat16, channels-last; needs native
+    bf16, :func:`bf16_available`) and ``auto`` (:func:`preferred_backend`).
     """
     if backend not in BACKENDS:
         raise ValueError(f"unknown backend {backend!r}; choose one of {', '.join(BACKENDS)}")
@@ -299,6 +318,9 @@ def optimize_for_inference(model: GRConvNet, backend: str = "auto") -> Inference
     backend = preferred_backend(device) if backend == "auto" else backend
     if backend == "onnx" and device.type != "cpu":
         raise ValueError(f"the onnx backend runs on the CPU only, the model is on {device}; use 'folded' or 'compile'")
+    if backend == "bf16" and not bf16_available(device):
+        raise ValueError(f"{device} has no native bfloat16 convolutions (AMX / AVX-512 BF16 on CPU); "
+                         "use 'onnx' or 'folded'")
     example = torch.zeros(1, model.in_channels, INPUT_SIZE, INPUT_SIZE, device=device)
     if backend == "eager":
         run = copy.deepcopy(model).eval()
@@ -306,6 +328,8 @@ def optimize_for_inference(model: GRConvNet, backend: str = "auto") -> Inference
         run = _channels_last(inference_graph(model))
     elif backend == "compile":
         run = _compiled(inference_graph(model))
+    elif backend == "bf16":
+        run = _bfloat16(inference_graph(model))
     else:
         run = _onnx_session(inference_graph(model), example)
     inference = InferenceModel(run, backend)

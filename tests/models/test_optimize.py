@@ -13,6 +13,7 @@ from drake_manip.models.optimize import (
     _as_conv,
     _ExpMish,
     _SpaceToDepthConv,
+    bf16_available,
     fold_batch_norm,
     inference_graph,
     onnx_available,
@@ -137,6 +138,15 @@ def test_backend_matches_eager(backend, version, x):
     assert isinstance(out, GraspMaps) and run.backend == backend
     assert all(m.shape == (2, 1, 224, 224) for m in out)
     assert (torch.cat(out, dim=1) - maps(model, x)).abs().max() < TOLERANCE
+
+
+@pytest.mark.skipif(not bf16_available("cpu"), reason="this CPU has no native bfloat16 convolutions")
+def test_bf16_backend_matches_eager_to_bfloat16_precision(x):
+    model = trained_like(2)
+    run = optimize_for_inference(model, "bf16")
+    out, reference = torch.cat(run(x), dim=1), maps(model, x)
+    assert out.dtype == torch.float32 and run.backend == "bf16"
+    assert (out - reference).abs().max() < 2e-2 * reference.abs().max()
 
 
 def test_compiled_backend_matches_eager(x):
