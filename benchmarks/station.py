@@ -1,6 +1,9 @@
 """Station benchmark: build time, simulation real-time factor with 10 and 30 settled objects,
 and RGB-D render time at 224x224 and 640x480, each as a ratio to a baseline measured in the
-same run (the empty cell for simulation, the 224x224 frame for rendering).
+same run (the empty cell for simulation, the 224x224 frame for rendering). The real-time factor
+is also given per CPU second of this process, which other jobs on a shared machine depress less
+than the wall-clock one; the fastest object's speed at the end of each timed simulation shows
+whether the scene stayed at rest.
 
     python benchmarks/station.py [--out benchmarks/results] [--sim-seconds 2]
 Targets on 2 cores: a settled 10-object scene at >= 5x real time; a 640x480 frame <= 40 ms.
@@ -42,11 +45,20 @@ def measure_sim(count: int, object_set: str, sim_seconds: float) -> dict:
     build = time.perf_counter() - t0
     settle = station.spawn_objects(simulator) if count else 0.0
     context = simulator.get_context()
-    t0 = time.perf_counter()
+    t0, cpu0 = time.perf_counter(), time.process_time()
     simulator.AdvanceTo(context.get_time() + sim_seconds)
-    wall = time.perf_counter() - t0
+    wall, cpu = time.perf_counter() - t0, time.process_time() - cpu0
     return {"case": f"simulate {count} {object_set}", "build_s": build, "settle_sim_s": settle,
-            "real_time_factor": sim_seconds / wall}
+            "real_time_factor": sim_seconds / wall, "cpu_real_time_factor": sim_seconds / cpu,
+            "end_speed_mm_s": 1e3 * _max_object_speed(station, context)}
+
+
+def _max_object_speed(station, context) -> float:
+    """The fastest object's speed (m/s): near zero when the timed scene really was at rest."""
+    plant_context = station.plant.GetMyContextFromRoot(context)
+    speeds = [np.linalg.norm(station.plant.EvalBodySpatialVelocityInWorld(
+        plant_context, station.object_body(i)).translational()) for i in range(len(station.objects))]
+    return float(max(speeds, default=0.0))
 
 
 def measure_render(size: tuple[int, int], frames: int) -> dict:

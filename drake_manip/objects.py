@@ -1,13 +1,14 @@
 """Object sets for Drake scenes: toy blocks, cubes, household primitives, procedural adversarial shapes.
 
 Every object is one SDFormat model holding one free body named ``BODY_NAME`` ("body"), whose
-collision geometry is a set of convex pieces (Drake primitives, or OBJ hulls with
-``<drake:declare_convex/>``) and whose visual geometry is the same pieces in one colour. The body
-frame B sits at the centre of the object's axis-aligned bounding box; the centre of mass and the
-inertia come from the geometry at a uniform density. Collision pieces are compliant-hydroelastic so
-that resting, stacking and rolling settle under SAP; against geometry without hydroelastic
-properties Drake falls back to point contact. Mesh files are written once, named by content hash,
-under ``cache_dir()`` (``$DRAKE_MANIP_CACHE/objects``, default ``~/.cache/drake_manip/objects``).
+collision geometry is a set of convex pieces (Drake cylinders and spheres, or OBJ hulls with
+``<drake:declare_convex/>``, boxes included) and whose visual geometry is the same pieces in one
+colour. The body frame B sits at the centre of the object's axis-aligned bounding box; the centre
+of mass and the inertia come from the geometry at a uniform density. Collision pieces are
+compliant-hydroelastic so that resting, stacking and rolling settle; against geometry without
+hydroelastic properties Drake falls back to point contact. Mesh files are written once, named by
+content hash, under ``cache_dir()`` (``$DRAKE_MANIP_CACHE/objects``, default
+``~/.cache/drake_manip/objects``).
 
 Spawning helpers sample non-overlapping drop poses, advance a simulator until objects rest, and
 provide an open "drop box" (walls on a prismatic z joint) that the clutter protocol drops objects
@@ -49,7 +50,10 @@ MU_STATIC = 0.9
 MU_DYNAMIC = 0.8
 RELAXATION_TIME_S = 0.1
 HUNT_CROSSLEY_DISSIPATION_S_M = 10.0
-HYDROELASTIC_MODULUS_PA = 5e6
+# "lagged" does not soften contact that is too stiff for the step, so the modulus is bounded by
+# the lightest block (the 18 g triangle): at 5e6 Pa and an 8 ms step a falling pile of 30 blocks
+# pumped energy into it until blocks flew off; at 2e6 Pa a 40 N grasp sinks under 1 mm per finger.
+HYDROELASTIC_MODULUS_PA = 2e6
 # A hydroelastic margin lets SAP see a contact just before it opens; without it light, flat-lying
 # convex pieces (a triangle on its face) chatter at a few mm/s instead of coming to rest. It is
 # not used on the random adversarial hulls: Drake 1.51 fails on some of them with any margin
@@ -347,16 +351,19 @@ def _spec(name: str, kind: str, pieces: list[_Piece], density: float, rgba, *,
           overlapping: bool = False) -> ObjectSpec:
     """Centre the pieces on their bounding box (frame B), write hull meshes, compute the mass
     properties (exact for disjoint pieces, grid-integrated for overlapping hulls), emit SDFormat.
+    Boxes become 8-vertex hulls: the same solid, but Drake meshes a compliant Box finely along
+    its medial axis and a hull as one tetrahedron per face triangle, so a resting box gives 40-70 %
+    of the contact quadrature points (see scenario.PlantSettings) and still rests.
     Overlapping (adversarial) hulls get no hydroelastic margin (see HYDROELASTIC_MARGIN_M)."""
     points = np.vstack([_piece_points(p) for p in pieces])
     p_SB = (points.min(axis=0) + points.max(axis=0)) / 2
     X_BS = RigidTransform(-p_SB)
     shapes_B, hulls_B = [], []
     for piece in pieces:
-        if piece.p_SV is None:
+        if piece.p_SV is None and not isinstance(piece.shape, Box):
             shapes_B.append((piece.shape, X_BS @ piece.X_SP))
         else:
-            hull = _hull_mesh(piece.p_SV - p_SB)
+            hull = _hull_mesh(_piece_points(piece) - p_SB)
             hulls_B.append(hull)
             shapes_B.append((Convex(str(_write_obj(hull))), RigidTransform()))
     M_BBo_B = _union_inertia(hulls_B, density) if overlapping else _partition_inertia(shapes_B, density)

@@ -20,6 +20,7 @@ END_EFFECTORS = ("parallel_gripper", "suction")
 DEPTH_NOISE_MODELS = ("none", "d415")
 CONTACT_APPROXIMATIONS = ("lagged", "sap", "similar", "tamsi")
 CONTACT_MODELS = ("point", "hydroelastic_with_fallback")
+CONTACT_SURFACE_REPRESENTATIONS = ("polygon", "triangle")
 
 PRESETS_DIR = Path(__file__).parent / "scenarios"
 
@@ -111,11 +112,22 @@ class ObjectsConfig:
 
 @dc.dataclass
 class PlantSettings:
-    """Discrete MultibodyPlant settings (DESIGN: SAP, 1-5 ms)."""
+    """Discrete MultibodyPlant settings.
 
-    time_step: float = 0.004
+    "lagged" (SAP's solver with Hunt-Crossley dissipation) pushes and grasps as rigid contact
+    does; "sap" lets a pushed block jump ahead of the finger and, through its near-rigid
+    regularization, lets the fingers sink millimetres into a grasped block. "lagged" does not
+    soften stiff contact, though, and with one quadrature point per contact polygon a block
+    standing on two large polygons (the triangle block) rocks and walks; "triangle" gives every
+    triangle of a contact surface its own point, which keeps single blocks, piles and tilted
+    objects at rest. 8 ms is the step at which dropped piles of 30 blocks stayed on the table
+    (at 10 ms one threw a block off); objects.py sets the modulus for it.
+    """
+
+    time_step: float = 0.008
     contact_approximation: str = "lagged"
     contact_model: str = "hydroelastic_with_fallback"
+    contact_surface_representation: str = "triangle"
 
 
 @dc.dataclass
@@ -290,3 +302,6 @@ def validate(s: Scenario, source: str = "<scenario>") -> None:
              pl.contact_approximation)
     _require(pl.contact_model in CONTACT_MODELS, source, "plant.contact_model",
              f"one of {CONTACT_MODELS}", pl.contact_model)
+    _require(pl.contact_surface_representation in CONTACT_SURFACE_REPRESENTATIONS, source,
+             "plant.contact_surface_representation", f"one of {CONTACT_SURFACE_REPRESENTATIONS}",
+             pl.contact_surface_representation)

@@ -33,7 +33,7 @@ from pydrake.systems.sensors import CameraInfo, RgbdSensor
 
 from drake_manip import assets, objects
 from drake_manip.robots import DEFAULT_BASE_POSES, ArmModel, add_arm, offline_parser
-from drake_manip.scenario import BinConfig, Scenario
+from drake_manip.scenario import BinConfig, PlantSettings, Scenario
 from drake_manip.systems.arm_interface import arm_interface
 from drake_manip.systems.depth_noise import DepthNoise
 from drake_manip.systems.gripper import parallel_gripper_controller
@@ -261,6 +261,16 @@ def arm_base_pose(scenario: Scenario) -> RigidTransform:
     return RigidTransform(rpy, p)
 
 
+def plant_config(settings: PlantSettings) -> MultibodyPlantConfig:
+    """The MultibodyPlantConfig of a scenario's plant settings (every cell diagram uses it)."""
+    return MultibodyPlantConfig(
+        time_step=settings.time_step,
+        discrete_contact_approximation=settings.contact_approximation,
+        contact_model=settings.contact_model,
+        contact_surface_representation=settings.contact_surface_representation,
+    )
+
+
 def add_cell_models(plant, scenario: Scenario):
     """Parse the fixed part of a cell into `plant` (before Finalize): table, bins, arm, end
     effector. Returns (arm, end-effector instance, tool frame T, bins by name)."""
@@ -282,12 +292,7 @@ def build_station(scenario: Scenario, *, with_planner: bool = False, grasp_detec
     camera's workspace crop and the diagram exports `grasp` and `grasps` (robot frame).
     """
     builder = DiagramBuilder()
-    config = MultibodyPlantConfig(
-        time_step=scenario.plant.time_step,
-        discrete_contact_approximation=scenario.plant.contact_approximation,
-        contact_model=scenario.plant.contact_model,
-    )
-    plant, scene_graph = AddMultibodyPlant(config, builder)
+    plant, scene_graph = AddMultibodyPlant(plant_config(scenario.plant), builder)
     arm, ee_instance, tool_frame, bins = add_cell_models(plant, scenario)
     cfg = scenario.objects
     specs = (objects.make_objects(cfg.set, cfg.count, np.random.default_rng(cfg.seed),

@@ -38,6 +38,7 @@ def test_preset_values_follow_the_dissertation_setups():
         ("objects: {cout: 3}", ["objects.cout", "unknown", "count"]),
         ("objects: {set: marbles}", ["objects.set", "toy_blocks"]),
         ("plant: {time_step: 0.5}", ["plant.time_step"]),
+        ("plant: {contact_surface_representation: quad}", ["plant.contact_surface_representation", "polygon"]),
         ("end_effector: {stroke: -1}", ["end_effector.stroke", "positive"]),
         ("arm: [ur5e]", ["arm", "mapping"]),
         ("camera: {depth_range: [2.0, 1.0]}", ["camera.depth_range", "near < far"]),

@@ -95,6 +95,22 @@ def test_arm_reaches_a_commanded_configuration(cube_station):
     station.set_default_commands(context)
 
 
+def test_spawned_toy_blocks_come_to_rest():
+    """Every kind of toy block, dropped on the table with the preset's plant settings, stops:
+    none may rock or creep (a triangle block standing on its base once walked at 37 mm/s)."""
+    scenario = load_scenario("rl_cell")
+    scenario.objects.set, scenario.objects.count = "toy_blocks", 10
+    station = build_station(scenario)
+    simulator = station.create_simulator()
+    station.spawn_objects(simulator)
+    context = simulator.get_context()
+    simulator.AdvanceTo(context.get_time() + 1.5)
+    plant_context = station.plant.GetMyContextFromRoot(context)
+    for i, spec in enumerate(station.objects):
+        V_WB = station.plant.EvalBodySpatialVelocityInWorld(plant_context, station.object_body(i))
+        assert np.linalg.norm(V_WB.translational()) < 1e-3, spec.name
+
+
 @pytest.mark.parametrize("preset", ["rl_cell", "grasping_cell"])
 def test_gripper_opens_and_closes_to_commanded_width(preset):
     station = build_station(_one_cube(preset))

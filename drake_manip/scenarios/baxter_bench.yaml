@@ -22,4 +22,5 @@ workspace:
   bounds_min: [0.45, -0.5]
   bounds_max: [0.9, -0.05]
 objects: {set: household, count: 5, seed: 0}
-plant: {time_step: 0.004, contact_approximation: lagged, contact_model: hydroelastic_with_fallback}
+plant: {time_step: 0.008, contact_approximation: lagged, contact_model: hydroelastic_with_fallback,
+        contact_surface_representation: triangle}

@@ -30,7 +30,7 @@ import numpy as np
 from pydrake.common.eigen_geometry import AngleAxis
 from pydrake.geometry import Box, GeometryInstance, IllustrationProperties, Mesh, PerceptionProperties, Rgba
 from pydrake.math import RigidTransform, RollPitchYaw, RotationMatrix
-from pydrake.multibody.plant import AddMultibodyPlant, MultibodyPlantConfig
+from pydrake.multibody.plant import AddMultibodyPlant
 from pydrake.multibody.tree import SpatialInertia
 from pydrake.systems.framework import DiagramBuilder
 
@@ -39,7 +39,7 @@ from drake_manip.planning import MotionPlanner
 from drake_manip.cache import cache_dir
 from drake_manip.robots import ArmModel
 from drake_manip.scenario import CameraConfig, Scenario, load_scenario, preset_names
-from drake_manip.station import add_camera, add_cell_models, camera_info, look_at
+from drake_manip.station import add_camera, add_cell_models, camera_info, look_at, plant_config
 
 PLATE_THICKNESS = 0.003
 BOARD_OFFSET = 0.015  # face along z_T from the tool frame: the plate's back clears the fingertips by 2 mm
@@ -147,9 +147,7 @@ def build_calibration_cell(scenario: Scenario, board: Checkerboard | None = None
     """The calibration diagram for `scenario`, built from the station's pieces (no objects)."""
     board = board or Checkerboard()
     builder = DiagramBuilder()
-    plant, scene_graph = AddMultibodyPlant(MultibodyPlantConfig(
-        time_step=scenario.plant.time_step,
-        discrete_contact_approximation=scenario.plant.contact_approximation), builder)
+    plant, scene_graph = AddMultibodyPlant(plant_config(scenario.plant), builder)
     arm, _, tool_frame, _ = add_cell_models(plant, scenario)
     X_TB = RigidTransform([0.0, 0.0, BOARD_OFFSET])
     board_frame = add_checkerboard(plant, tool_frame, X_TB, board)

@@ -25,4 +25,5 @@ workspace:
   bounds_max: [0.7, 0.2]
   basket: {name: basket, center_xy: [0.05, -0.5], inner_size: [0.3, 0.3, 0.12], wall: 0.01}
 objects: {set: household, count: 10, seed: 0, drop_box: true}
-plant: {time_step: 0.004, contact_approximation: lagged, contact_model: hydroelastic_with_fallback}
+plant: {time_step: 0.008, contact_approximation: lagged, contact_model: hydroelastic_with_fallback,
+        contact_surface_representation: triangle}

@@ -24,4 +24,5 @@ workspace:
   bounds_min: [0.276, -0.224]
   bounds_max: [0.724, 0.224]
 objects: {set: toy_blocks, count: 10, seed: 0}
-plant: {time_step: 0.004, contact_approximation: lagged, contact_model: hydroelastic_with_fallback}
+plant: {time_step: 0.008, contact_approximation: lagged, contact_model: hydroelastic_with_fallback,
+        contact_surface_representation: triangle}

@@ -27,4 +27,5 @@ workspace:
     - {name: source_bin, center_xy: [0.7, 0.3], inner_size: [0.4, 0.4, 0.12], wall: 0.01}
     - {name: destination_bin, center_xy: [0.7, -0.3], inner_size: [0.4, 0.4, 0.12], wall: 0.01}
 objects: {set: household, count: 10, seed: 0, spawn_min: [0.56, 0.16], spawn_max: [0.84, 0.44]}
-plant: {time_step: 0.004, contact_approximation: lagged, contact_model: hydroelastic_with_fallback}
+plant: {time_step: 0.008, contact_approximation: lagged, contact_model: hydroelastic_with_fallback,
+        contact_surface_representation: triangle}
