@@ -3,6 +3,7 @@
 import numpy as np
 import pytest
 import skimage.draw
+import skimage.measure
 import torch
 
 from drake_manip.grasp import GraspRectangle, ImageGrasp, angle_difference, label_maps
@@ -198,7 +199,8 @@ def test_overfit_one_sample_finds_the_grasp():
         model(x)
 
     g = detector.best_grasp(rgb, depth, CROP)
-    assert np.hypot(g.u - truth.center[0], g.v - truth.center[1]) < 4 * window.scale
+    # Q = 1 was taught over the middle third of the rectangle (a 40 px square here): the peak is in it.
+    assert skimage.measure.points_in_poly([[g.u, g.v]], truth.middle_third().corners)[0]
     assert angle_difference(g.angle, truth.angle) < np.deg2rad(10)
     assert g.width == pytest.approx(truth.width, rel=0.3)
     assert g.depth == pytest.approx(0.65) and g.quality > 0.7

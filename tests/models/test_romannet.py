@@ -1,7 +1,6 @@
 """Tests of RoManNet / PAC-RoManNet (REFERENCE §6): maps, angle encoding, argmax action, weights."""
 
 import math
-import time
 
 import numpy as np
 import pytest
@@ -30,18 +29,13 @@ def test_three_nets_give_a_q_map_and_an_angle_map_of_the_input_size():
     assert sum(p.numel() for p in model.nets["push"].parameters()) == sum(p.numel() for p in model.nets["pick"].parameters())
 
 
-def test_default_model_runs_the_three_nets_on_one_224_observation_well_under_a_second():
+def test_default_model_gives_three_224_maps_for_one_observation():
+    """Shapes only; the time this takes is measured by benchmarks/rl.py, not asserted here."""
     model = RoManNet().eval()
-    x = torch.randn(1, 4, 224, 224)
     with torch.no_grad():
-        out = model(x)
-        times = []
-        for _ in range(3):
-            start = time.perf_counter()
-            model(x)
-            times.append(time.perf_counter() - start)
-    assert tuple(out["place"].q.shape) == (1, 1, 224, 224)
-    assert min(times) < 1.0, f"three-net forward took {min(times):.2f} s"
+        out = model(torch.randn(1, 4, 224, 224))
+    assert set(out) == {"push", "pick", "place"}
+    assert all(tuple(out[p].q.shape) == (1, 1, 224, 224) for p in out)
 
 
 def test_pac_takes_the_previous_q_map_as_a_fifth_channel():
