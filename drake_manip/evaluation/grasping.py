@@ -180,16 +180,27 @@ def attempt_pick_and_place(station, simulator, policy: Policy, policy_name: str,
                    _outcome(station, p_before, p_lifted, _positions(station, context)))
 
 
+SIMULATION_FAILED = "simulation failed"
+
+
+def simulation_failure(run: int, index: int, policy: str, error: Exception) -> Attempt:
+    """The record of an attempt whose simulation raised (it ends its run): kept in the results,
+    with Drake's message, but not counted as an attempt of the policy."""
+    return Attempt(run, index, policy, {}, f"{SIMULATION_FAILED}: {error}", False, False, None, {}, SIMULATION_FAILED)
+
+
 def summarize(attempts: list[Attempt]) -> dict:
     """Attempts, successes, pick success rate (successes / attempts) and how often each outcome
-    occurred, per policy."""
+    occurred, per policy; attempts whose simulation failed are counted apart."""
     out = {}
     for policy in sorted({a.policy for a in attempts}):
-        mine = [a for a in attempts if a.policy == policy]
+        failed_sims = sum(a.outcome == SIMULATION_FAILED for a in attempts if a.policy == policy)
+        mine = [a for a in attempts if a.policy == policy and a.outcome != SIMULATION_FAILED]
         successes = sum(a.success for a in mine)
         walls = [sum(a.times.values()) for a in mine]
         out[policy] = {"attempts": len(mine), "successes": successes,
                        "pick_success_rate": successes / len(mine) if mine else 0.0,
                        "outcomes": dict(sorted(Counter(a.outcome for a in mine).items())),
-                       "wall_s_per_attempt_median": float(np.median(walls)) if walls else 0.0}
+                       "wall_s_per_attempt_median": float(np.median(walls)) if walls else 0.0,
+                       "simulation_failures": failed_sims}
     return out

@@ -14,7 +14,9 @@ from pathlib import Path
 
 import numpy as np
 
-from drake_manip.evaluation.grasping import POLICIES, Attempt, attempt_pick_and_place, objects_on_table, summarize
+from drake_manip.evaluation.grasping import (
+    POLICIES, Attempt, attempt_pick_and_place, objects_on_table, simulation_failure, summarize,
+)
 from drake_manip.parallel import add_arguments, check_backend, run_episodes
 from drake_manip.scenario import load_scenario
 
@@ -79,7 +81,11 @@ def run_one(settings: RunSettings, key: tuple[str, int], meshcat=None, record_to
     station.spawn_objects(simulator, np.random.default_rng(seed))
     attempts, failures, failed = [], 0, []  # failed: the grasps tried since the last success
     while objects_on_table(station, simulator.get_context()) and failures < settings.max_failures:
-        attempt = attempt_pick_and_place(station, simulator, POLICIES[policy], policy, run, len(attempts), failed)
+        try:
+            attempt = attempt_pick_and_place(station, simulator, POLICIES[policy], policy, run, len(attempts), failed)
+        except RuntimeError as error:  # the simulation failed (e.g. a non-finite contact solve): the run ends
+            attempts.append(simulation_failure(run, len(attempts), policy, error))
+            break
         attempts.append(attempt)
         if settings.images is not None:
             _save_frame(station, simulator.get_context(), attempt, settings.images)
@@ -214,6 +220,8 @@ def run_protocol(args, *, name: str, objects_per_run: int, clutter: bool) -> dic
         print(f"{policy:<12}{s['attempts']:>9}{s['successes']:>10}{100 * s['pick_success_rate']:>13.1f}%"
               f"{s['wall_s_per_attempt_median']:>11.2f}")
     for policy, s in final["summary"].items():
-        print(f"{policy} outcomes: " + ", ".join(f"{k} {n}" for k, n in s["outcomes"].items()))
+        print(f"{policy} outcomes: " + ", ".join(f"{k} {n}" for k, n in s["outcomes"].items())
+              + (f"; {s['simulation_failures']} runs ended by a failed simulation (not counted as attempts)"
+                 if s["simulation_failures"] else ""))
     print(f"results written to {out / 'results.json'}")
     return final

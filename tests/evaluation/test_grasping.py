@@ -35,3 +35,12 @@ def test_a_grasp_far_enough_or_turned_enough_is_new():
 def test_when_everything_failed_the_candidates_are_tried_again():
     a = grasp(0.40, 0.0)
     assert untried([a], [a, grasp(0.40, np.pi / 2)]) == [a]
+
+
+def test_summary_counts_failed_simulations_apart():
+    from drake_manip.evaluation.grasping import Attempt, simulation_failure, summarize
+
+    ok = Attempt(0, 0, "baseline", {}, "done", True, True, "box_0", {"pick": 1.0}, "in basket")
+    summary = summarize([ok, simulation_failure(0, 1, "baseline", RuntimeError("NaN"))])["baseline"]
+    assert summary["attempts"] == 1 and summary["successes"] == 1 and summary["simulation_failures"] == 1
+    assert summary["outcomes"] == {"in basket": 1}

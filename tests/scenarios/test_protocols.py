@@ -45,3 +45,22 @@ def test_live_view_with_workers_and_ray_without_ray_fail_clearly(tmp_path, monke
     monkeypatch.setitem(sys.modules, "ray", None)  # as if Ray were not installed
     with pytest.raises(SystemExit, match=r"drake-manip\[ray\]"):
         clutter.main([*SHORT, "--ray-address", "auto", "--out", str(tmp_path)])
+
+
+def test_a_failed_simulation_ends_its_run_and_is_recorded_not_counted(tmp_path, monkeypatch):
+    from drake_manip.scenarios import _protocol_cli
+
+    real = _protocol_cli.attempt_pick_and_place
+
+    def blow_up_on_the_second(station, simulator, policy, name, run, index, failed):
+        if index == 1:
+            raise RuntimeError("SceneGraph encountered a non-finite value (test)")
+        return real(station, simulator, policy, name, run, index, failed)
+
+    monkeypatch.setattr(_protocol_cli, "attempt_pick_and_place", blow_up_on_the_second)
+    results = clutter.main([*SHORT, "--out", str(tmp_path)])
+    attempts = results["attempts"]
+    assert len(attempts) == 2 and attempts[1]["outcome"] == "simulation failed"
+    assert "non-finite value (test)" in attempts[1]["pick_status"]
+    summary = results["summary"]["baseline"]
+    assert summary["attempts"] == 1 and summary["simulation_failures"] == 1
