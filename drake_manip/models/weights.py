@@ -59,8 +59,9 @@ def write_model(model, path: str | os.PathLike, fmt: str, architecture: Mapping,
     return path
 
 
-def read_safetensors(path: Path) -> tuple[dict[str, str], dict[str, torch.Tensor]]:
+def read_safetensors(path: str | os.PathLike) -> tuple[dict[str, str], dict[str, torch.Tensor]]:
     """Metadata and tensors (on CPU) of a safetensors file, or a WeightsError saying why not."""
+    path = Path(path)
     if not path.is_file():
         raise WeightsError(f"{path}: no such weights file")
     try:
