@@ -116,10 +116,11 @@ def main(argv=None) -> dict:
             optimizer.step()
             step += 1
             seen += len(x)
-            writer.add_scalar("train/loss", float(loss.detach()), step)
+            loss_value = loss.item()
+            writer.add_scalar("train/loss", loss_value, step)
             for name, value in parts.items():
                 writer.add_scalar(f"train/loss_{name}", float(value), step)
-            bar.set_postfix(loss=f"{float(loss):.4f}")
+            bar.set_postfix(loss=f"{loss_value:.4f}")
         throughput = seen / (time.perf_counter() - t0)
         metrics = evaluate(model, val_loader, device)
         metrics.update(epoch=epoch + 1, samples_per_s=throughput, lr=optimizer.param_groups[0]["lr"])
