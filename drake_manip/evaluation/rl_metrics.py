@@ -24,6 +24,7 @@ import numpy as np
 
 #: `done_reason` of an episode that finished its task (see drake_manip.envs.base).
 TASK_DONE = "task_done"
+SIMULATION_FAILED = "simulation_failed"  # the run's simulation raised (not a task outcome)
 
 
 @dataclass
@@ -109,7 +110,8 @@ def summarize(runs: list[EpisodeLog]) -> dict:
     return {"runs": len(runs), "completed": sum(r.completed for r in runs),
             "completion_rate": completion_rate(runs), "pick_success": pick_success(runs),
             "action_efficiency": action_efficiency(runs),
-            "actions": sum(r.actions for r in runs), "picks": sum(r.picks for r in runs)}
+            "actions": sum(r.actions for r in runs), "picks": sum(r.picks for r in runs),
+            "simulation_failures": sum(r.done_reason == SIMULATION_FAILED for r in runs)}
 
 
 def learning_curve(successes, completed_ideal, window: int) -> tuple[np.ndarray, np.ndarray]:

@@ -52,7 +52,7 @@ from scipy import ndimage
 from drake_manip.checkpoint import load_checkpoint, save_checkpoint
 from drake_manip.envs import BlockStacking, ChallengingArrangements, ClutterRemoval, PrimitiveEnv, SuctionBinPicking
 from drake_manip.envs.base import FREE_HEIGHT, N_ANGLES
-from drake_manip.evaluation.rl_metrics import EpisodeLog, ideal_actions, learning_curve, summarize
+from drake_manip.evaluation.rl_metrics import SIMULATION_FAILED, EpisodeLog, ideal_actions, learning_curve, summarize
 from drake_manip.models.romannet import PRIMITIVES, RoManNet, save_romannet
 from drake_manip.rl.agent import Action, Agent
 from drake_manip.rl.exploration import EpsilonGreedy, LossAdjustedExploration
@@ -197,12 +197,18 @@ def next_prev_q(agent: Agent, action: Action) -> np.ndarray | None:
 
 
 def run_greedy_episode(env: PrimitiveEnv, agent: Agent, task: str, seed: int) -> EpisodeLog:
-    """One test run: reset with `seed`, act greedily until the episode ends, log every step."""
+    """One test run: reset with `seed`, act greedily until the episode ends, log every step. A step
+    whose simulation fails (e.g. a non-finite contact solve) ends the run as SIMULATION_FAILED:
+    not completed, and counted apart by `summarize`."""
     obs, info = env.reset(seed=seed)
     log = EpisodeLog(episode_ideal(task, env, info))
     prev_q, done = None, False
     while not done:
-        action, obs, terminated, truncated, info = act_and_step(env, agent, obs, info, prev_q)
+        try:
+            action, obs, terminated, truncated, info = act_and_step(env, agent, obs, info, prev_q)
+        except RuntimeError:
+            log.done_reason = SIMULATION_FAILED
+            break
         prev_q = next_prev_q(agent, action)
         log.record(info["primitive"], info["success"], info["done_reason"])
         done = terminated or truncated
@@ -512,11 +518,12 @@ class Trainer:
         return self.summary()
 
     def summary(self) -> dict:
-        """Metrics so far: :func:`summarize` of the finished episodes, and the action success and
-        efficiency over the last `curve_window` iterations (``rolling_*``)."""
+        """Metrics so far: :func:`summarize` of the finished episodes, the action success and
+        efficiency over the last `curve_window` iterations (``rolling_*``), and as
+        ``simulation_failures`` the steps dropped because their simulation failed."""
         success, efficiency = self.rolling() if self.iteration else (math.nan, math.nan)
         return {**summarize(self.episodes), "rolling_action_success": success, "rolling_action_efficiency": efficiency,
-                "sim_failures": len(self.sim_failures)}
+                "simulation_failures": len(self.sim_failures)}
 
     def state_dict(self) -> dict:
         """Everything of the learner and the run but the replay buffer (saved on its own)."""

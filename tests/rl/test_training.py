@@ -131,6 +131,21 @@ def test_a_failed_simulation_drops_the_step_and_abandons_the_episode(runs, monke
         resumed.step()
 
 
+def test_a_greedy_test_run_whose_simulation_fails_ends_as_such(runs, monkeypatch):
+    from drake_manip.evaluation.rl_metrics import SIMULATION_FAILED, summarize
+    from drake_manip.rl.training import run_greedy_episode
+
+    trainer = runs["trainer"]
+
+    def diverge(action):
+        raise RuntimeError("SceneGraph encountered a non-finite value")
+
+    monkeypatch.setattr(trainer.env, "step", diverge)
+    log = run_greedy_episode(trainer.env, trainer.agent, "clutter", seed=5)
+    assert log.done_reason == SIMULATION_FAILED and not log.completed and log.actions == 0
+    assert summarize([log])["simulation_failures"] == 1
+
+
 def test_a_checkpoint_refuses_a_different_config(runs):
     state = runs["trainer"].state_dict()
     state["config"] = {**state["config"], "reward": "base"}
