@@ -96,6 +96,11 @@ class WorkspaceConfig:
     bins: list[BinConfig] = dc.field(default_factory=list)
     basket: typing.Optional[BinConfig] = None
 
+    def table_xy(self) -> tuple[list[float], list[float]]:
+        """The table top's xy extent: (x_min, y_min), (x_max, y_max)."""
+        return ([c - d / 2 for c, d in zip(self.table_center_xy, self.table_size)],
+                [c + d / 2 for c, d in zip(self.table_center_xy, self.table_size)])
+
 
 @dc.dataclass
 class ObjectsConfig:

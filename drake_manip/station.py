@@ -122,10 +122,7 @@ class Station:
             body = objects.object_body(self.plant, instance)
             self.plant.SetFreeBodyPose(plant_context, body, X_WO)
             self.plant.SetFreeBodySpatialVelocity(plant_context, body, SpatialVelocity.Zero())
-        ws = self.scenario.workspace
-        half = np.asarray(ws.table_size) / 2
-        table_xy = (np.asarray(ws.table_center_xy) - half, np.asarray(ws.table_center_xy) + half)
-        settle_kwargs = dict(z_floor=z - 0.05, max_time=4.0, table_xy=table_xy)
+        settle_kwargs = dict(z_floor=z - 0.05, max_time=4.0, table_xy=self.scenario.workspace.table_xy())
         t = objects.settle(simulator, self.plant, self.object_instances, **settle_kwargs)
         if self.drop_box is not None:
             objects.remove_drop_box(self.plant, plant_context, self.drop_box)

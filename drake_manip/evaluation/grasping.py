@@ -113,15 +113,13 @@ def objects_on_table(station, context) -> list[str]:
     return names
 
 
-def _in_basket(station, context) -> set[str]:
-    basket = station.scenario.workspace.basket
-    z = station.scenario.workspace.table_height
-    return {n for n, X in station.diagram.GetOutputPort("object_poses").Eval(context).items()
-            if object_in_bin(X.translation(), basket, z)}
-
-
 def _positions(station, context) -> dict[str, np.ndarray]:
     return {n: X.translation().copy() for n, X in station.diagram.GetOutputPort("object_poses").Eval(context).items()}
+
+
+def _in_basket(station, positions: dict[str, np.ndarray]) -> set[str]:
+    ws = station.scenario.workspace
+    return {n for n, p in positions.items() if object_in_bin(p, ws.basket, ws.table_height)}
 
 
 def _outcome(station, p_before: dict, p_lifted: dict, p_after: dict) -> str:
@@ -133,8 +131,8 @@ def _outcome(station, p_before: dict, p_lifted: dict, p_after: dict) -> str:
     p = p_after[lifted[0]]
     if object_in_bin(p, ws.basket, ws.table_height):
         return "in basket"
-    half = np.asarray(ws.table_size) / 2
-    on_table = bool(np.all(np.abs(p[:2] - np.asarray(ws.table_center_xy)) <= half) and p[2] > ws.table_height - 0.02)
+    lo, hi = ws.table_xy()
+    on_table = bool(np.all(p[:2] >= lo) and np.all(p[:2] <= hi) and p[2] > ws.table_height - 0.02)
     return "dropped on table" if on_table else "dropped off table"
 
 
@@ -146,7 +144,7 @@ def attempt_pick_and_place(station, simulator, policy: Policy, policy_name: str,
     if basket is None:
         raise ValueError(f"scenario {station.scenario.name!r} has no workspace.basket to place into")
     context = simulator.get_mutable_context()
-    before = _in_basket(station, context)
+    p_before = _positions(station, context)
     times = {}
     t0 = time.perf_counter()
     try:
@@ -156,7 +154,6 @@ def attempt_pick_and_place(station, simulator, policy: Policy, policy_name: str,
         return Attempt(run, index, policy_name, {}, f"no grasp: {e}", False, False, None, times)
     times["detect"] = time.perf_counter() - t0
     t0 = time.perf_counter()
-    p_before = _positions(station, context)
     for grasp in untried(candidates, list(failed)):  # the next one only when the arm cannot reach this one
         pick = run_primitive(station, simulator, "pick", grasp.p_RG, grasp.yaw).result
         if pick.status != "infeasible":
@@ -174,10 +171,10 @@ def attempt_pick_and_place(station, simulator, policy: Policy, policy_name: str,
     run_primitive(station, simulator, "home")
     simulator.AdvanceTo(context.get_time() + 0.3)  # let a dropped object come to rest
     times["home"] = time.perf_counter() - t0
-    placed = sorted(_in_basket(station, context) - before)
+    p_after = _positions(station, context)
+    placed = sorted(_in_basket(station, p_after) - _in_basket(station, p_before))
     return Attempt(run, index, policy_name, record, pick.status, bool(pick.grasped), bool(placed),
-                   placed[0] if placed else None, times,
-                   _outcome(station, p_before, p_lifted, _positions(station, context)))
+                   placed[0] if placed else None, times, _outcome(station, p_before, p_lifted, p_after))
 
 
 SIMULATION_FAILED = "simulation failed"
