@@ -19,17 +19,19 @@ from pydrake.multibody.plant import MultibodyPlant
 from pydrake.solvers import Solve
 from pydrake.trajectories import PiecewisePolynomial
 
-from drake_manip.scenario import Scenario
+from drake_manip.scenario import EndEffectorConfig, Scenario
 
 PRIMITIVES = ("push", "pick", "place", "home")
 PUSH_LENGTH = 0.10
-PICK_DEPTH = 0.03
 PRE_HEIGHT = 0.15
 LINE_STEP = 0.025
 TABLE_CLEARANCE = 0.005
 FINGERTIP_BELOW_TCP = 0.01
 CARTESIAN_SPEED = 0.4
 SPEED_FRACTION = 0.9
+CARRY_SPEED_FRACTION = 0.5  # of the free-move speed while holding: a quarter of the acceleration
+MID_HEIGHT_MARGIN = 0.01    # pick_to_mid_height: fingertips this far below half the surface height
+FINGER_ROOT_CLEARANCE = 0.015  # ... but the surface never closer than this to the palm
 
 
 class PlanningError(RuntimeError):
@@ -81,9 +83,17 @@ def tcp_height(fingertip_z, z_table: float):
     return np.maximum(fingertip_z, z_table + TABLE_CLEARANCE) + FINGERTIP_BELOW_TCP
 
 
-def pick_tcp_height(z_surface, z_table: float):
-    """Where a pick puts the TCP over a surface at `z_surface`: fingertips PICK_DEPTH below it."""
-    return tcp_height(np.asarray(z_surface) - PICK_DEPTH, z_table)
+def pick_tcp_height(z_surface, z_table: float, gripper: EndEffectorConfig):
+    """Where a pick puts the TCP over a surface at `z_surface`: fingertips `gripper.pick_depth`
+    below it or, with `pick_to_mid_height`, at least MID_HEIGHT_MARGIN below half its height above
+    the table (fingers closing above a round object's widest part squeeze it out), but never
+    deeper than the finger length less FINGER_ROOT_CLEARANCE."""
+    z_surface = np.asarray(z_surface, dtype=float)
+    depth = np.full_like(z_surface, gripper.pick_depth)
+    if gripper.pick_to_mid_height:
+        mid = 0.5 * (z_surface - z_table) + MID_HEIGHT_MARGIN
+        depth = np.maximum(depth, np.minimum(mid, gripper.finger_length - FINGER_ROOT_CLEARANCE))
+    return tcp_height(z_surface - depth, z_table)
 
 
 def R_WT_top_down(theta: float) -> RotationMatrix:
@@ -185,9 +195,10 @@ class MotionPlanner:
         return qs
 
     # ---- timing -----------------------------------------------------------------------------
-    def joint_move(self, q_from: np.ndarray, q_to: np.ndarray) -> PiecewisePolynomial:
-        """A rest-to-rest cubic in joint space whose peak speed (1.5× mean) is within limits."""
-        duration = max(0.3, 1.5 * float(np.max(np.abs(q_to - q_from) / self._vmax)))
+    def joint_move(self, q_from: np.ndarray, q_to: np.ndarray, speed: float = 1.0) -> PiecewisePolynomial:
+        """A rest-to-rest cubic in joint space whose peak speed (1.5× mean) is `speed` times the
+        limits."""
+        duration = max(0.3, 1.5 * float(np.max(np.abs(q_to - q_from) / (speed * self._vmax))))
         return _rest_to_rest([0.0, duration], [q_from, q_to])
 
     def cartesian_path(self, qs: list[np.ndarray], length: float) -> PiecewisePolynomial:
@@ -262,7 +273,7 @@ class MotionPlanner:
     def _plan_pick(self, p, theta, q_now):
         if self._suction:
             return self._plan_suction_pick(p, theta, q_now)
-        target = np.array([p[0], p[1], float(pick_tcp_height(p[2], self._z_table))])
+        target = np.array([p[0], p[1], float(pick_tcp_height(p[2], self._z_table, self.scenario.end_effector))])
         above = target + [0, 0, PRE_HEIGHT]
         q_above = self._reach(above, theta, q_now, "pick pre-pose")
         qs_down, down = self._chain(q_above, above, target, "pick approach")
@@ -294,7 +305,7 @@ class MotionPlanner:
         q_above = self._reach(above, theta, q_now, "place pre-pose")
         qs_down, down = self._chain(q_above, above, target, "place approach")
         _, up = self._chain(qs_down[-1], target, above, "place retreat")
-        return [Phase(self.joint_move(q_now, q_above), hold, "move above"),
+        return [Phase(self.joint_move(q_now, q_above, CARRY_SPEED_FRACTION), hold, "move above"),
                 Phase(down, hold, "descend"),
                 Phase(self.hold(qs_down[-1], 0.4), release, "release"),
                 Phase(up, release, "retreat")]

@@ -42,7 +42,8 @@ class ArmConfig:
 
 @dc.dataclass
 class EndEffectorConfig:
-    """A parallel gripper (stroke, finger size, force limit) or a suction cup (cup size, load)."""
+    """A parallel gripper (stroke, finger size, force limit, how deep a pick goes) or a suction
+    cup (cup size, load)."""
 
     type: str = "parallel_gripper"
     stroke: float = 0.110
@@ -50,6 +51,11 @@ class EndEffectorConfig:
     finger_width: float = 0.02
     finger_thickness: float = 0.01
     max_force: float = 40.0
+    # A pick puts the fingertips pick_depth below the grasp surface (3 cm as in chapter 6); with
+    # pick_to_mid_height at least halfway down to the table, so that the fingers close below the
+    # widest part of a sphere or a lying cylinder (see planning.pick_tcp_height).
+    pick_depth: float = 0.03
+    pick_to_mid_height: bool = False
     cup_radius: float = 0.015
     cup_length: float = 0.10
     max_load: float = 15.0
@@ -259,10 +265,12 @@ def validate(s: Scenario, source: str = "<scenario>") -> None:
     _require_len(s.arm.base_rpy_deg, 3, source, "arm.base_rpy_deg")
     ee = s.end_effector
     _require(ee.type in END_EFFECTORS, source, "end_effector.type", f"one of {END_EFFECTORS}", ee.type)
-    for name in ("stroke", "finger_length", "finger_width", "finger_thickness", "max_force",
+    for name in ("stroke", "finger_length", "finger_width", "finger_thickness", "max_force", "pick_depth",
                  "cup_radius", "cup_length", "max_load"):
         value = getattr(ee, name)
         _require(value > 0, source, f"end_effector.{name}", "a positive number", value)
+    _require(ee.pick_depth < ee.finger_length, source, "end_effector.pick_depth",
+             f"less than finger_length ({ee.finger_length})", ee.pick_depth)
     cam = s.camera
     _require(cam.width > 0 and cam.height > 0, source, "camera.width/height", "positive sizes",
              (cam.width, cam.height))

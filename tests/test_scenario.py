@@ -40,6 +40,7 @@ def test_preset_values_follow_the_dissertation_setups():
         ("plant: {time_step: 0.5}", ["plant.time_step"]),
         ("plant: {contact_surface_representation: quad}", ["plant.contact_surface_representation", "polygon"]),
         ("end_effector: {stroke: -1}", ["end_effector.stroke", "positive"]),
+        ("end_effector: {pick_depth: 0.07, finger_length: 0.06}", ["end_effector.pick_depth", "finger_length"]),
         ("arm: [ur5e]", ["arm", "mapping"]),
         ("camera: {depth_range: [2.0, 1.0]}", ["camera.depth_range", "near < far"]),
     ],

@@ -26,9 +26,9 @@ entry and exit parameters and the outward normals there. With it:
    object). Each centre gets ``yaws`` evenly spaced yaws with a random offset.
 2. The gripper is the plant's own collision boxes (fingers, palm) at full opening, posed in the
    tool frame T, with T placed as ``planning.R_WT_top_down(θ)`` at the tcp height the planner uses
-   (fingertips ``PICK_DEPTH`` below the top at the centre, never closer than ``TABLE_CLEARANCE`` to
-   the table). The finger pads sweep lines along the grasp axis (a grid over the pad's jaw width
-   and height); the outermost hits on either side are where the closing fingers touch. The centre
+   (``planning.pick_tcp_height``: fingertips the end effector's pick depth below the top at the
+   centre, never closer than ``TABLE_CLEARANCE`` to the table). The finger pads sweep lines along
+   the grasp axis (a grid over the pad's jaw width and height); the outermost hits on either side are where the closing fingers touch. The centre
    is moved to the midpoint of the two contacts and everything is evaluated again there.
 3. A candidate is positive when: both contacts are on the object and no other object lies between
    the open fingers; the grasp is antipodal with friction μ: the outward normals at the contact
@@ -391,6 +391,7 @@ class AntipodalLabeller:
 
         self.config = config
         self.gripper = gripper_model(station, context)
+        self.end_effector = station.scenario.end_effector
         query_object = station.diagram.GetOutputPort("query_object").Eval(context)
         self.pieces = [p for i in range(len(station.objects))
                        for p in pieces_of_body(query_object, station.plant, station.object_body(i), i)]
@@ -436,7 +437,7 @@ class AntipodalLabeller:
 
     def _tcp_z(self, z_surface: np.ndarray) -> np.ndarray:
         """Where the planner's pick puts the tcp for a given surface height."""
-        return pick_tcp_height(z_surface, self.z_table)
+        return pick_tcp_height(z_surface, self.z_table, self.end_effector)
 
     def _contacts(self, k: int, xy: np.ndarray, yaw: np.ndarray, z_surface: np.ndarray, pieces):
         """Close the open fingers at each (xy, yaw, surface z) on `pieces`: the outermost contact

@@ -7,6 +7,7 @@ end_effector:
   stroke: 0.10
   finger_length: 0.06
   max_force: 40.0
+  pick_to_mid_height: true  # fingers close below the widest part of round objects
 camera:
   width: 640
   height: 480

@@ -9,6 +9,7 @@ end_effector:
   finger_length: 0.06
   finger_width: 0.025
   max_force: 60.0
+  pick_to_mid_height: true  # fingers close below the widest part of round objects
 camera:
   width: 640
   height: 480

@@ -1,0 +1,88 @@
+"""Where cluttered pick-and-place attempts fail: runs the clutter protocol of one seed with the
+primitive runner traced every 50 ms, and prints per attempt the object nearest the grasp (kind,
+size, centre height), the fingertip height, the gripper width at the end of the pick, the
+highest rise of that object during the pick, and, when it was lifted and lost, the moment it left
+the fingers (time into the place move and the tool speed then).
+
+    python results/diagnostics/clutter_failures.py --seeds 2000 2001 --policy grconvnet
+"""
+import argparse
+from pathlib import Path
+
+import numpy as np
+
+import drake_manip.evaluation.grasping as grasping
+from drake_manip import primitives
+from drake_manip.planning import FINGERTIP_BELOW_TCP, pick_tcp_height
+from drake_manip.scenarios._protocol_cli import RunSettings, run_one
+
+trace = []  # (primitive, t, p_WT, {name: p_WO}, gripper width) per check period of the current attempt
+
+
+def traced_run_primitive(station, simulator, primitive, p_W=(0.0, 0.0, 0.0), theta=0.0, *, timeout=30.0):
+    """primitives.run_primitive, recording tool and object positions every CHECK_PERIOD."""
+    diagram, context = station.diagram, simulator.get_mutable_context()
+    request = primitives.PrimitiveRequest(primitive, tuple(float(v) for v in p_W), float(theta), next(primitives._ids))
+    diagram.GetInputPort("primitive_request").FixValue(context, request)
+    t0 = context.get_time()
+    while True:
+        simulator.AdvanceTo(context.get_time() + primitives.CHECK_PERIOD)
+        trace.append((primitive, context.get_time(), primitives.tool_position(station, context).copy(),
+                      grasping._positions(station, context)))
+        result = diagram.GetOutputPort("primitive_result").Eval(context)
+        if result.id == request.id and result.status != "running":
+            return primitives.PrimitiveOutcome(result, 0.0, 0.0)
+        if context.get_time() - t0 > timeout:
+            raise RuntimeError(f"{primitive} still running after {timeout} s")
+
+
+def describe(station, attempt, z_table):
+    specs = {s.name: s for s in station.objects}
+    picks = [e for e in trace if e[0] == "pick"]
+    if not picks or not attempt.grasp:
+        return f"{attempt.index:2d} {attempt.pick_status}"
+    p_G = np.array(attempt.grasp["p_W"])
+    start = picks[0][3]
+    near = min(start, key=lambda n: np.linalg.norm(start[n][:2] - p_G[:2]))
+    s = specs[near]
+    rise = max(e[3][near][2] for e in picks) - start[near][2]
+    tip = float(pick_tcp_height(p_G[2], z_table, station.scenario.end_effector)) - FINGERTIP_BELOW_TCP
+    line = (f"{attempt.index:2d} {attempt.outcome:16s} {s.kind:8s} {near:12s} r={s.radius:.3f} h/2={s.half_height:.3f}"
+            f" centre_z={start[near][2] - z_table:.3f} tip_z={tip - z_table:.3f} grasp_dxy={np.linalg.norm(start[near][:2] - p_G[:2]):.3f}"
+            f" rise_max={rise:.3f} w={attempt.grasp['width']:.3f}")
+    places = [e for e in trace if e[0] == "place"]
+    if places and attempt.outcome != "in basket":
+        off0 = places[0][3][near] - places[0][2]
+        for i, (_, t, p_WT, pos, *_) in enumerate(places):
+            if np.linalg.norm(pos[near] - p_WT - off0) > 0.02:
+                v = np.linalg.norm(p_WT - places[max(i - 1, 0)][2]) / primitives.CHECK_PERIOD
+                line += f" | lost at {t - places[0][1]:.2f}/{places[-1][1] - places[0][1]:.2f} s tool z {p_WT[2] - z_table:.2f} speed {v:.2f} m/s"
+                break
+    return line
+
+
+def main():
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--seeds", type=int, nargs="+", default=[2000])
+    ap.add_argument("--policy", default="grconvnet")
+    ap.add_argument("--weights", type=Path, default=Path("drake_manip/models/pretrained/grconvnet_v2_rgbd_drake.safetensors"))
+    args = ap.parse_args()
+    grasping.run_primitive = traced_run_primitive
+    original = grasping.attempt_pick_and_place
+
+    def attempt_and_print(station, simulator, *a, **k):
+        trace.clear()
+        attempt = original(station, simulator, *a, **k)
+        print(describe(station, attempt, station.scenario.workspace.table_height), flush=True)
+        return attempt
+
+    import drake_manip.scenarios._protocol_cli as cli
+    cli.attempt_pick_and_place = attempt_and_print
+    for seed in args.seeds:
+        settings = RunSettings("ur5e", "household", 10, True, args.seeds[0], 10, args.weights, None, None)
+        print(f"# seed {seed}", flush=True)
+        run_one(settings, (args.policy, seed))
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,48 @@
+"""Motion planning helpers: how deep a pick goes, how fast a loaded arm moves."""
+
+import numpy as np
+import pytest
+
+from drake_manip.planning import (CARRY_SPEED_FRACTION, FINGER_ROOT_CLEARANCE, FINGERTIP_BELOW_TCP,
+                                  MID_HEIGHT_MARGIN, TABLE_CLEARANCE, MotionPlanner, pick_tcp_height)
+from drake_manip.scenario import EndEffectorConfig, load_scenario
+
+
+def fingertip(z_surface, gripper, z_table=0.0):
+    return pick_tcp_height(z_surface, z_table, gripper) - FINGERTIP_BELOW_TCP
+
+
+def test_fixed_pick_depth_as_in_chapter_6():
+    gripper = EndEffectorConfig(pick_depth=0.03)
+    assert fingertip(0.10, gripper) == pytest.approx(0.07)
+    assert fingertip(0.02, gripper) == pytest.approx(TABLE_CLEARANCE)  # never into the table
+
+
+def test_mid_height_picks_close_below_the_equator_of_a_sphere_but_not_on_the_palm():
+    gripper = EndEffectorConfig(pick_depth=0.03, finger_length=0.06, pick_to_mid_height=True)
+    r = 0.035  # a sphere resting on the table: top at 2r, widest at r
+    assert fingertip(2 * r, gripper) == pytest.approx(r - MID_HEIGHT_MARGIN)
+    assert fingertip(2 * r, gripper) < fingertip(2 * r, EndEffectorConfig(pick_depth=0.03)) - 0.01
+    tall = 0.20  # an upright cylinder: the fingers reach down no more than the finger length allows
+    assert fingertip(tall, gripper) == pytest.approx(tall - (0.06 - FINGER_ROOT_CLEARANCE))
+    flat = 0.02  # a low box: the fixed depth and the table clearance rule
+    assert fingertip(flat, gripper) == pytest.approx(TABLE_CLEARANCE)
+    heights = np.array([2 * r, tall])  # works on arrays (the dataset labeller)
+    np.testing.assert_allclose(fingertip(heights, gripper), [fingertip(2 * r, gripper), fingertip(tall, gripper)])
+
+
+def test_the_grasping_cells_pick_to_mid_height_and_the_rl_cell_keeps_the_fixed_depth():
+    assert load_scenario("grasping_cell").end_effector.pick_to_mid_height
+    assert load_scenario("baxter_bench").end_effector.pick_to_mid_height
+    assert not load_scenario("rl_cell").end_effector.pick_to_mid_height
+
+
+def test_carrying_moves_take_longer_so_their_acceleration_is_lower():
+    planner = MotionPlanner(load_scenario("grasping_cell"))
+    q0 = planner.home_q
+    q1 = q0 + np.array([1.2, -0.3, 0.4, 0.0, 0.2, 0.5])
+    free, carry = planner.joint_move(q0, q1), planner.joint_move(q0, q1, CARRY_SPEED_FRACTION)
+    assert carry.end_time() == pytest.approx(free.end_time() / CARRY_SPEED_FRACTION)
+    peak = lambda traj: max(np.abs(traj.EvalDerivative(t, 2)).max() for t in np.linspace(0, traj.end_time(), 50))
+    assert peak(carry) == pytest.approx(peak(free) * CARRY_SPEED_FRACTION**2, rel=1e-6)
+    np.testing.assert_allclose(carry.value(carry.end_time()).ravel(), q1)
