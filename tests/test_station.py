@@ -155,3 +155,18 @@ def test_suction_cup_lifts_a_cube_and_drops_it_when_released():
     z_dropped = station.object_body(0).EvalPoseInWorld(plant_context).translation()[2]
     assert state[0] == 0.0
     assert z_dropped < z_held - 0.05
+
+
+def test_an_object_knocked_off_the_table_comes_to_rest_on_the_floor():
+    station = build_station(_one_cube("grasping_cell"))
+    simulator = station.create_simulator()
+    context = simulator.get_mutable_context()
+    ws = station.scenario.workspace
+    (lo, _), (_, hi) = ws.table_xy()
+    _put_cube(station, context, np.array([lo - 0.2, hi + 0.2, ws.table_height + 0.1]))
+    simulator.AdvanceTo(context.get_time() + 1.5)
+    plant_context = station.plant.GetMyContextFromRoot(context)
+    p = station.object_body(0).EvalPoseInWorld(plant_context).translation()
+    v = station.object_body(0).EvalSpatialVelocityInWorld(plant_context).translational()
+    assert p[2] == pytest.approx(ws.table_height - 0.75 + CUBE / 2, abs=2e-3)
+    assert np.linalg.norm(v) < 0.01

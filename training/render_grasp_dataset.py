@@ -25,7 +25,9 @@ def parse_args(argv=None) -> argparse.Namespace:
     p.add_argument("--split", choices=SPLITS, default=defaults.split,
                    help="object seeds from [0, 1e6) for train, [1e6, 2e6) for the held-out test split")
     p.add_argument("--seed", type=int, default=defaults.seed, help="seed of every random choice")
-    p.add_argument("--workers", type=int, default=1, help="worker processes (results do not depend on it)")
+    p.add_argument("--workers", type=int, default=None,
+                   help="worker processes (results do not depend on it; default one, replaced every "
+                        "10 scenes because pydrake grows by about 80 MB per station built)")
     p.add_argument("--check-fraction", type=float, default=defaults.check_fraction,
                    help="fraction of scenes whose labels are executed with the planner's pick")
     p.add_argument("--checks-per-scene", type=int, default=defaults.checks_per_scene,

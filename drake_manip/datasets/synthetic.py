@@ -10,9 +10,11 @@ table with ``Station.spawn_objects`` and renders colour, depth and labels.
 
 Held-out objects. ``make_objects`` draws every object from one generator seeded with the scene's
 ``objects.seed``; an object is therefore named by (object seed, position in the scene). The train
-split draws object seeds from ``[0, 10^6)`` and the test split from ``[10^6, 2·10^6)``, so no
-household or adversarial object of the test split is ever rendered in training (toy blocks and
-cubes are fixed shapes: for them the split only changes layouts).
+split draws object seeds from ``[0, 10^6)``, the test split from ``[10^6, 2·10^6)`` and the
+validation split (for choosing the best epoch without looking at the test objects) from
+``[2·10^6, 3·10^6)``, so no household or adversarial object of the test or validation split is
+ever rendered in training (toy blocks and cubes are fixed shapes: for them the split only changes
+layouts).
 
 Labeller (top-down antipodal, the grasp the planner's ``pick`` executes). Every collision piece of
 every object is read from the QueryObject (shape and pose X_WG) as an exact convex set: Box and
@@ -68,9 +70,9 @@ from drake_manip.grasp import GraspRectangle, RobotGrasp, robot_to_image
 from drake_manip.parallel import run_episodes
 from drake_manip.planning import pick_tcp_height
 
-SPLITS = ("train", "test")
+SPLITS = ("train", "test", "val")
 #: Object seeds of a split are drawn from [base, base + OBJECT_SEED_SPAN).
-OBJECT_SEED_BASE = {"train": 0, "test": 10**6}
+OBJECT_SEED_BASE = {"train": 0, "test": 10**6, "val": 2 * 10**6}
 OBJECT_SEED_SPAN = 10**6
 HEIGHT_MAP_STEP = 0.002       # m, cell size of the all-objects height map for the approach check
 FOOTPRINT_STEP = 0.004        # m, spacing of the points that sample each gripper box's footprint
@@ -688,7 +690,7 @@ def _make_scene(root: Path, config: SyntheticConfig, index: int) -> dict:
     return scene_record(scene, checks)
 
 
-def generate_dataset(root: Path | str, config: SyntheticConfig, scenes: int, workers: int = 1,
+def generate_dataset(root: Path | str, config: SyntheticConfig, scenes: int, workers: int | None = None,
                      progress: bool = True) -> dict:
     """Render scenes 0..scenes-1 into `root` with `workers` processes (``parallel.run_episodes``:
     each scene is an episode keyed by its index); writes and returns the summary (split, object
@@ -700,7 +702,7 @@ def generate_dataset(root: Path | str, config: SyntheticConfig, scenes: int, wor
         records = run_episodes(functools.partial(_make_scene, root, config), range(scenes), workers=workers,
                                progress=lambda index, record: bar.update())
     wall = time.perf_counter() - start
-    summary = summarize(config, records, wall, workers)
+    summary = summarize(config, records, wall, workers or 1)
     (root / "summary.json").write_text(json.dumps(summary, indent=1))
     return summary
 

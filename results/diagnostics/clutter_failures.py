@@ -72,7 +72,15 @@ def main():
 
     def attempt_and_print(station, simulator, *a, **k):
         trace.clear()
-        attempt = original(station, simulator, *a, **k)
+        try:
+            attempt = original(station, simulator, *a, **k)
+        except RuntimeError as error:
+            print(f"simulation failed: {error}\n  fastest objects in the last traced periods before it:")
+            for (primitive, t, _, pos), (_, _, _, before) in zip(trace[-6:][1:], trace[-6:]):
+                speeds = {n: np.linalg.norm(pos[n] - before[n]) / primitives.CHECK_PERIOD for n in pos}
+                fast = sorted(speeds, key=speeds.get, reverse=True)[:2]
+                print(f"  {primitive} t={t:.2f} " + ", ".join(f"{n} {speeds[n]:.2f} m/s at z {pos[n][2]:.3f}" for n in fast))
+            raise
         print(describe(station, attempt, station.scenario.workspace.table_height), flush=True)
         return attempt
 

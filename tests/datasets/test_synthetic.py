@@ -13,6 +13,7 @@ from drake_manip.datasets.jacquard import JacquardDataset
 from drake_manip.datasets.synthetic import (
     OBJECT_SEED_BASE,
     OBJECT_SEED_SPAN,
+    SPLITS,
     ConvexPiece,
     SyntheticConfig,
     plan_scene,
@@ -75,12 +76,12 @@ def test_same_seed_gives_identical_rectangles(scenes):
     np.testing.assert_array_equal(again.depth, scenes[1].depth)
 
 
-def test_train_and_test_object_seeds_are_disjoint():
-    train = {plan_scene(SyntheticConfig(split="train", seed=s), i).object_seed for s in range(3) for i in range(300)}
-    test = {plan_scene(SyntheticConfig(split="test", seed=s), i).object_seed for s in range(3) for i in range(300)}
-    assert not train & test
-    assert all(OBJECT_SEED_BASE["train"] <= s < OBJECT_SEED_BASE["train"] + OBJECT_SEED_SPAN for s in train)
-    assert all(OBJECT_SEED_BASE["test"] <= s < OBJECT_SEED_BASE["test"] + OBJECT_SEED_SPAN for s in test)
+def test_train_test_and_validation_object_seeds_are_disjoint():
+    seeds = {split: {plan_scene(SyntheticConfig(split=split, seed=s), i).object_seed for s in range(3) for i in range(300)}
+             for split in SPLITS}
+    assert not seeds["train"] & seeds["test"] and not seeds["train"] & seeds["val"] and not seeds["test"] & seeds["val"]
+    for split, drawn in seeds.items():
+        assert all(OBJECT_SEED_BASE[split] <= s < OBJECT_SEED_BASE[split] + OBJECT_SEED_SPAN for s in drawn)
 
 
 def test_line_clipping_gives_entry_exit_and_outward_normals():
