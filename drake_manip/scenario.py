@@ -56,6 +56,10 @@ class EndEffectorConfig:
     # widest part of a sphere or a lying cylinder (see planning.pick_tcp_height).
     pick_depth: float = 0.03
     pick_to_mid_height: bool = False
+    # Finger pads: rigid (0) or compliant hydroelastic with this modulus in Pa, which holds curved
+    # objects grasped off-centre better but kicks a released block sideways (3 cm in the stacking
+    # test of tests/test_primitives.py), so only the grasping cells use it.
+    pad_modulus: float = 0.0
     cup_radius: float = 0.015
     cup_length: float = 0.10
     max_load: float = 15.0
@@ -271,6 +275,7 @@ def validate(s: Scenario, source: str = "<scenario>") -> None:
         _require(value > 0, source, f"end_effector.{name}", "a positive number", value)
     _require(ee.pick_depth < ee.finger_length, source, "end_effector.pick_depth",
              f"less than finger_length ({ee.finger_length})", ee.pick_depth)
+    _require(ee.pad_modulus >= 0, source, "end_effector.pad_modulus", "0 (rigid) or a modulus in Pa", ee.pad_modulus)
     cam = s.camera
     _require(cam.width > 0 and cam.height > 0, source, "camera.width/height", "positive sizes",
              (cam.width, cam.height))

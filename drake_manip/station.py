@@ -217,6 +217,8 @@ def add_end_effector(plant, parser, scenario: Scenario, arm: ArmModel):
             finger_center_z=PALM_HEIGHT + ee.finger_length / 2,
             half_stroke=ee.stroke / 2,
             max_force=ee.max_force,
+            pad_hydroelastic=(f"<drake:compliant_hydroelastic/><drake:hydroelastic_modulus>{ee.pad_modulus:g}"
+                              "</drake:hydroelastic_modulus>" if ee.pad_modulus > 0 else "<drake:rigid_hydroelastic/>"),
             finger_kp=FINGER_GAINS[0],
             finger_kd=FINGER_GAINS[1],
             tcp_z=PALM_HEIGHT + ee.finger_length - 0.01,

@@ -41,6 +41,7 @@ def test_preset_values_follow_the_dissertation_setups():
         ("plant: {contact_surface_representation: quad}", ["plant.contact_surface_representation", "polygon"]),
         ("end_effector: {stroke: -1}", ["end_effector.stroke", "positive"]),
         ("end_effector: {pick_depth: 0.07, finger_length: 0.06}", ["end_effector.pick_depth", "finger_length"]),
+        ("end_effector: {pad_modulus: -1.0}", ["end_effector.pad_modulus", "rigid"]),
         ("arm: [ur5e]", ["arm", "mapping"]),
         ("camera: {depth_range: [2.0, 1.0]}", ["camera.depth_range", "near < far"]),
     ],
@@ -63,3 +64,9 @@ def test_bad_yaml_syntax_and_missing_file(tmp_path):
         load_scenario(tmp_path / "missing.yaml")
     with pytest.raises(ScenarioError, match="presets"):
         load_scenario("no_such_preset")
+
+
+def test_grasping_cells_have_compliant_finger_pads_and_the_rl_cell_rigid_ones():
+    assert load_scenario("grasping_cell").end_effector.pad_modulus == 2.0e6
+    assert load_scenario("baxter_bench").end_effector.pad_modulus == 2.0e6
+    assert load_scenario("rl_cell").end_effector.pad_modulus == 0.0

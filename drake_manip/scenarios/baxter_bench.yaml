@@ -8,6 +8,7 @@ end_effector:
   finger_length: 0.06
   max_force: 40.0
   pick_to_mid_height: true  # fingers close below the widest part of round objects
+  pad_modulus: 2.0e+6  # Pa: compliant finger pads
 camera:
   width: 640
   height: 480
