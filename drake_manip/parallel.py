@@ -63,7 +63,7 @@ def check_backend(workers: int | None, ray_address: str | None) -> None:
 
 def run_episodes(fn: Callable[[Hashable], T], seeds: Iterable[Hashable], workers: int | None = None,
                  ray_address: str | None = None, progress: Progress | None = None,
-                 max_retries: int = 3) -> list[T]:
+                 max_retries: int = 3, lost: Callable[[Hashable, WorkerDied], T] | None = None) -> list[T]:
     """`[fn(s) for s in seeds]`, computed `workers` at a time; `progress(seed, result)` is called in
     this process once per seed as each finishes (completion order), the list comes back in seed order.
 
@@ -73,7 +73,8 @@ def run_episodes(fn: Callable[[Hashable], T], seeds: Iterable[Hashable], workers
     of this machine's), anything else passed to `ray.init(address=...)` ("auto", "host:6379");
     `workers` then caps the episodes in flight (default: the cluster's CPUs). A Ray connection already
     made by the caller is used as it is. A seed whose worker dies is re-run up to `max_retries` times,
-    then WorkerDied; an exception raised by fn itself is not retried and propagates.
+    then its result is `lost(seed, WorkerDied(...))` and the other seeds go on (without `lost`,
+    WorkerDied is raised); an exception raised by fn itself is not retried and propagates.
     """
     seeds = list(seeds)
     if len(set(seeds)) != len(seeds):
@@ -87,9 +88,9 @@ def run_episodes(fn: Callable[[Hashable], T], seeds: Iterable[Hashable], workers
             progress(seed, result)
 
     if ray_address is not None:
-        _run_ray(fn, seeds, workers, ray_address, max_retries, deliver)
+        _run_ray(fn, seeds, workers, ray_address, max_retries, deliver, lost)
     elif (workers or 1) > 1 or (workers is None and len(seeds) > TASKS_PER_WORKER):
-        _run_processes(fn, seeds, workers or 1, max_retries, deliver, results)
+        _run_processes(fn, seeds, workers or 1, max_retries, deliver, results, lost)
     else:
         for seed in seeds:
             deliver(seed, fn(seed))
@@ -125,7 +126,16 @@ def _init_process(workers: int) -> None:
         os.environ.setdefault(name, threads)
 
 
-def _run_processes(fn, seeds, workers: int, max_retries: int, deliver, results: dict) -> None:
+def _give_up(seeds, max_retries: int, deliver, lost) -> None:
+    """Seeds whose worker died on every try: deliver `lost`'s stand-in result, or raise."""
+    error = WorkerDied(f"episode(s) {list(seeds)} lost their worker on each of {max_retries + 1} tries")
+    if lost is None:
+        raise error
+    for seed in seeds:
+        deliver(seed, lost(seed, error))
+
+
+def _run_processes(fn, seeds, workers: int, max_retries: int, deliver, results: dict, lost) -> None:
     """Keep `workers` spawned processes busy; when one dies (BrokenProcessPool takes the whole pool
     down, and with it every episode in flight), start a new pool for the seeds without a result."""
     deaths: Counter = Counter()
@@ -148,8 +158,8 @@ def _run_processes(fn, seeds, workers: int, max_retries: int, deliver, results: 
         # the pool has shut down, so every future left in flight has finished, one way or the other
         broken += [seed for future, seed in in_flight.items() if not _harvest(future, seed, deliver)]
         deaths.update(broken)
-        if lost := [s for s in broken if deaths[s] > max_retries]:
-            raise WorkerDied(f"episode(s) {lost} lost their worker on each of {max_retries + 1} tries")
+        if hopeless := [s for s in broken if deaths[s] > max_retries]:
+            _give_up(hopeless, max_retries, deliver, lost)
 
 
 def _harvest(future, seed, deliver) -> bool:
@@ -188,7 +198,7 @@ def ray_session(address: str, cpus: int | None = None):
             ray.shutdown()
 
 
-def _run_ray(fn, seeds, workers: int | None, address: str, max_retries: int, deliver) -> None:
+def _run_ray(fn, seeds, workers: int | None, address: str, max_retries: int, deliver, lost) -> None:
     """Submit one Ray task per seed, at most `workers` in flight; Ray re-runs a task whose worker or
     node died (`max_retries`), and the task's single result is what counts."""
     with ray_session(address, workers) as ray:
@@ -204,8 +214,9 @@ def _run_ray(fn, seeds, workers: int | None, address: str, max_retries: int, del
                 seed = in_flight.pop(ready[0])
                 try:
                     result = ray.get(ready[0])
-                except ray.exceptions.WorkerCrashedError as e:
-                    raise WorkerDied(f"episode(s) {[seed]} lost their worker on each of {max_retries + 1} tries") from e
+                except ray.exceptions.WorkerCrashedError:
+                    _give_up([seed], max_retries, deliver, lost)
+                    continue
                 deliver(seed, result)
         finally:
             for ref in in_flight:

@@ -24,7 +24,7 @@ from pathlib import Path
 os.environ.setdefault("DRAKE_ALLOW_NETWORK", "none")
 
 from drake_manip.envs.arrangements import NUM_CASES  # noqa: E402
-from drake_manip.evaluation.rl_metrics import summarize  # noqa: E402
+from drake_manip.evaluation.rl_metrics import SIMULATION_FAILED, EpisodeLog, summarize  # noqa: E402
 from drake_manip.parallel import add_arguments, check_backend, run_episodes  # noqa: E402
 from drake_manip.rl.evaluation import EvalSettings, run_test  # noqa: E402
 from drake_manip.rl.training import TASKS, append_card_section, card_path, command_line, metrics_table  # noqa: E402
@@ -84,8 +84,12 @@ def main(argv=None) -> dict:
         print(f"{case_name(args.task, key[0])} run {key[1] + 1}/{args.runs}: {log.done_reason} after "
               f"{log.actions} actions", flush=True)
 
+    def lost(key, error) -> EpisodeLog:  # a run whose worker crashed on every try: counted as a failed simulation
+        print(f"{case_name(args.task, key[0])} run {key[1] + 1}/{args.runs}: {error}", flush=True)
+        return EpisodeLog(0, done_reason=SIMULATION_FAILED)
+
     logs = dict(zip(keys, run_episodes(functools.partial(run_test, settings), keys, workers=args.workers,
-                                       ray_address=args.ray_address, progress=progress)))
+                                       ray_address=args.ray_address, progress=progress, lost=lost)))
     results = {case_name(args.task, case): summarize([logs[(case, run)] for run in range(args.runs)])
                for case in cases}
     all_runs = list(logs.values())

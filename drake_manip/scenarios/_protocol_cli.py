@@ -211,7 +211,10 @@ def run_protocol(args, *, name: str, objects_per_run: int, clutter: bool) -> dic
         bar.set_postfix_str(" ".join(f"{p} {s['successes']}/{s['attempts']}" for p, s in live["summary"].items()))
 
     run = functools.partial(run_one, settings, meshcat=meshcat, record_to=out if args.record else None)
-    run_episodes(run, keys, workers=args.workers, ray_address=args.ray_address, progress=progress)
+    def lost(key, error) -> list[Attempt]:  # a run whose worker crashed on every try: recorded, the rest go on
+        return [simulation_failure(key[1] - args.seed, 0, key[0], error)]
+
+    run_episodes(run, keys, workers=args.workers, ray_address=args.ray_address, progress=progress, lost=lost)
     bar.close()
     final = results(True)
     _write_json(out / "results.json", final)
