@@ -25,6 +25,9 @@ from drake_manip.primitives import run_primitive
 
 Policy = Callable[[object, object], list[RobotGrasp]]  # candidates, best first
 BASKET_DROP_HEIGHT = 0.10
+# Ten objects pile above the basket's 12 cm rim: one resting on the pile inside the basket's
+# footprint, up to this far above the rim, is in the basket.
+BASKET_PILE_ALLOWANCE = 0.15
 
 
 @dc.dataclass
@@ -119,7 +122,8 @@ def _positions(station, context) -> dict[str, np.ndarray]:
 
 def _in_basket(station, positions: dict[str, np.ndarray]) -> set[str]:
     ws = station.scenario.workspace
-    return {n for n, p in positions.items() if object_in_bin(p, ws.basket, ws.table_height)}
+    return {n for n, p in positions.items()
+            if object_in_bin(p, ws.basket, ws.table_height, above_rim=BASKET_PILE_ALLOWANCE)}
 
 
 def _outcome(station, p_before: dict, p_lifted: dict, p_after: dict) -> str:
@@ -128,9 +132,9 @@ def _outcome(station, p_before: dict, p_lifted: dict, p_after: dict) -> str:
     if not lifted:
         return "not lifted"
     ws = station.scenario.workspace
-    p = p_after[lifted[0]]
-    if object_in_bin(p, ws.basket, ws.table_height):
+    if lifted[0] in _in_basket(station, p_after):
         return "in basket"
+    p = p_after[lifted[0]]
     lo, hi = ws.table_xy()
     on_table = bool(np.all(p[:2] >= lo) and np.all(p[:2] <= hi) and p[2] > ws.table_height - 0.02)
     return "dropped on table" if on_table else "dropped off table"

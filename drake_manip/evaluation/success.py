@@ -21,13 +21,14 @@ def object_lifted(z_before: float, z_after: float, min_rise: float = 0.05) -> bo
     return bool(z_after - z_before >= min_rise)
 
 
-def object_in_bin(p_WO, bin_cfg: BinConfig, table_height: float) -> bool:
-    """Ground truth: the object's origin lies inside the bin's inner volume."""
+def object_in_bin(p_WO, bin_cfg: BinConfig, table_height: float, *, above_rim: float = 0.0) -> bool:
+    """Ground truth: the object's origin lies inside the bin's inner volume, or up to `above_rim`
+    metres above its rim inside its footprint (on top of a pile of objects in the bin)."""
     p = np.asarray(p_WO, dtype=float)
     half = np.asarray(bin_cfg.inner_size[:2], dtype=float) / 2
     inside_xy = np.all(np.abs(p[:2] - np.asarray(bin_cfg.center_xy, dtype=float)) <= half)
     floor = table_height + bin_cfg.wall
-    return bool(inside_xy and floor <= p[2] <= floor + bin_cfg.inner_size[2])
+    return bool(inside_xy and floor <= p[2] <= floor + bin_cfg.inner_size[2] + above_rim)
 
 
 def stack_height(p_WOs, block_size: float, table_height: float, *, xy_tolerance: float | None = None) -> int:

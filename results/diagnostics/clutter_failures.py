@@ -27,8 +27,11 @@ def traced_run_primitive(station, simulator, primitive, p_W=(0.0, 0.0, 0.0), the
     t0 = context.get_time()
     while True:
         simulator.AdvanceTo(context.get_time() + primitives.CHECK_PERIOD)
-        trace.append((primitive, context.get_time(), primitives.tool_position(station, context).copy(),
-                      grasping._positions(station, context)))
+        poses = station.diagram.GetOutputPort("object_poses").Eval(context)
+        X_WT = station.tool_frame.CalcPoseInWorld(station.plant.GetMyContextFromRoot(context))
+        trace.append((primitive, context.get_time(), X_WT.translation().copy(),
+                      {n: X.translation().copy() for n, X in poses.items()},
+                      {n: X_WT.rotation().inverse().multiply(X.rotation()) for n, X in poses.items()}))
         result = diagram.GetOutputPort("primitive_result").Eval(context)
         if result.id == request.id and result.status != "running":
             return primitives.PrimitiveOutcome(result, 0.0, 0.0)
@@ -52,12 +55,18 @@ def describe(station, attempt, z_table):
             f" rise_max={rise:.3f} w={attempt.grasp['width']:.3f}")
     places = [e for e in trace if e[0] == "place"]
     if places and attempt.outcome != "in basket":
-        off0 = places[0][3][near] - places[0][2]
-        for i, (_, t, p_WT, pos, *_) in enumerate(places):
+        off0, R_TO0 = places[0][3][near] - places[0][2], places[0][4][near]
+        for i, (_, t, p_WT, pos, R_TO) in enumerate(places):
             if np.linalg.norm(pos[near] - p_WT - off0) > 0.02:
                 v = np.linalg.norm(p_WT - places[max(i - 1, 0)][2]) / primitives.CHECK_PERIOD
-                line += f" | lost at {t - places[0][1]:.2f}/{places[-1][1] - places[0][1]:.2f} s tool z {p_WT[2] - z_table:.2f} speed {v:.2f} m/s"
+                turn = np.degrees(R_TO0.inverse().multiply(R_TO[near]).ToAngleAxis().angle())
+                line += (f" | lost at {t - places[0][1]:.2f}/{places[-1][1] - places[0][1]:.2f} s tool z {p_WT[2] - z_table:.2f}"
+                         f" speed {v:.2f} m/s, turned {turn:.0f} deg in the fingers")
                 break
+        basket = station.scenario.workspace.basket
+        end = trace[-1][3][near]
+        line += (f" | ends {np.round(end[:2] - basket.center_xy, 3).tolist()} from the basket centre,"
+                 f" {end[2] - z_table - basket.wall:.3f} above its floor")
     return line
 
 
@@ -76,7 +85,7 @@ def main():
             attempt = original(station, simulator, *a, **k)
         except RuntimeError as error:
             print(f"simulation failed: {error}\n  fastest objects in the last traced periods before it:")
-            for (primitive, t, _, pos), (_, _, _, before) in zip(trace[-6:][1:], trace[-6:]):
+            for (primitive, t, _, pos, _), (_, _, _, before, _) in zip(trace[-6:][1:], trace[-6:]):
                 speeds = {n: np.linalg.norm(pos[n] - before[n]) / primitives.CHECK_PERIOD for n in pos}
                 fast = sorted(speeds, key=speeds.get, reverse=True)[:2]
                 print(f"  {primitive} t={t:.2f} " + ", ".join(f"{n} {speeds[n]:.2f} m/s at z {pos[n][2]:.3f}" for n in fast))

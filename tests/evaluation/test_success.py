@@ -21,6 +21,10 @@ def test_lifted_and_in_bin():
     assert object_in_bin([0.1, -0.4, 0.05], basket, 0.0)
     assert not object_in_bin([0.2, -0.4, 0.05], basket, 0.0)
     assert not object_in_bin([0.1, -0.4, 0.5], basket, 0.0)
+    on_the_pile = [0.0, -0.5, 0.01 + 0.12 + 0.02]  # above the rim, inside the footprint
+    assert not object_in_bin(on_the_pile, basket, 0.0)
+    assert object_in_bin(on_the_pile, basket, 0.0, above_rim=0.05)
+    assert not object_in_bin([0.2, -0.5, 0.15], basket, 0.0, above_rim=0.05)
 
 
 def test_stack_height_counts_only_supported_columns():
