@@ -26,6 +26,7 @@ PUSH_LENGTH = 0.10
 PRE_HEIGHT = 0.15
 LINE_STEP = 0.025
 TABLE_CLEARANCE = 0.005
+PLACE_FINGERTIP_HEIGHT = 0.02  # a place stops with the fingertips this far above the given surface
 FINGERTIP_BELOW_TCP = 0.01
 CARTESIAN_SPEED = 0.4
 SPEED_FRACTION = 0.9
@@ -300,7 +301,7 @@ class MotionPlanner:
     def _plan_place(self, p, theta, q_now):
         release = 0.0 if self._suction else self._open
         hold = 1.0 if self._suction else 0.0
-        target = np.array([p[0], p[1], self._tcp_z(p[2] + 0.02)])
+        target = np.array([p[0], p[1], self._tcp_z(p[2] + PLACE_FINGERTIP_HEIGHT)])
         above = target + [0, 0, PRE_HEIGHT]
         q_above = self._reach(above, theta, q_now, "place pre-pose")
         qs_down, down = self._chain(q_above, above, target, "place approach")

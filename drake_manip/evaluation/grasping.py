@@ -21,10 +21,11 @@ from scipy import ndimage
 from drake_manip.camera import heightmap
 from drake_manip.evaluation.success import object_in_bin, object_lifted
 from drake_manip.grasp import RobotGrasp
+from drake_manip.planning import FINGERTIP_BELOW_TCP, PLACE_FINGERTIP_HEIGHT, pick_tcp_height
 from drake_manip.primitives import run_primitive
 
 Policy = Callable[[object, object], list[RobotGrasp]]  # candidates, best first
-BASKET_DROP_HEIGHT = 0.10
+BASKET_RIM_CLEARANCE = 0.02  # m: the held object's lowest possible point above the rim at release
 # Ten objects pile above the basket's 12 cm rim: one resting on the pile inside the basket's
 # footprint, up to this far above the rim, is in the basket.
 BASKET_PILE_ALLOWANCE = 0.15
@@ -140,6 +141,17 @@ def _outcome(station, p_before: dict, p_lifted: dict, p_after: dict) -> str:
     return "dropped on table" if on_table else "dropped off table"
 
 
+def _release_height(station, grasp: RobotGrasp) -> float:
+    """The place height over the basket for an object picked with `grasp`: it may reach from the
+    fingertips down to the table it stood on, and that much is kept BASKET_RIM_CLEARANCE above the
+    rim, so the arm never presses it into the pile already in the basket (which blew up the
+    contact solve of clutter seed 2012)."""
+    ws, ee = station.scenario.workspace, station.scenario.end_effector
+    fingertip = float(pick_tcp_height(grasp.p_RG[2], ws.table_height, ee)) - FINGERTIP_BELOW_TCP
+    rim = ws.table_height + ws.basket.wall + ws.basket.inner_size[2]
+    return rim + BASKET_RIM_CLEARANCE + (fingertip - ws.table_height) - PLACE_FINGERTIP_HEIGHT
+
+
 def attempt_pick_and_place(station, simulator, policy: Policy, policy_name: str, run: int,
                            index: int, failed: list[RobotGrasp] = ()) -> Attempt:
     """Observe, detect, pick, and (if something is held) place it in the basket, then go home.
@@ -168,8 +180,7 @@ def attempt_pick_and_place(station, simulator, policy: Policy, policy_name: str,
     p_lifted = _positions(station, context)
     if pick.grasped:
         t0 = time.perf_counter()
-        floor = station.scenario.workspace.table_height + basket.wall
-        run_primitive(station, simulator, "place", (*basket.center_xy, floor + BASKET_DROP_HEIGHT), 0.0)
+        run_primitive(station, simulator, "place", (*basket.center_xy, _release_height(station, grasp)), 0.0)
         times["place"] = time.perf_counter() - t0
     t0 = time.perf_counter()
     run_primitive(station, simulator, "home")

@@ -1,9 +1,15 @@
-"""The retry rule of the grasp protocol: a failed grasp is not repeated while the scene is unchanged."""
+"""The grasp protocol's rules: a failed grasp is not repeated while the scene is unchanged, and a
+held object is released clear of the basket's rim."""
+
+from types import SimpleNamespace
 
 import numpy as np
+import pytest
 
-from drake_manip.evaluation.grasping import untried
+from drake_manip.evaluation.grasping import BASKET_RIM_CLEARANCE, _release_height, untried
 from drake_manip.grasp import RobotGrasp
+from drake_manip.planning import FINGERTIP_BELOW_TCP, PLACE_FINGERTIP_HEIGHT, pick_tcp_height
+from drake_manip.scenario import load_scenario
 
 
 def grasp(x, yaw, quality=1.0):
@@ -44,3 +50,15 @@ def test_summary_counts_failed_simulations_apart():
     summary = summarize([ok, simulation_failure(0, 1, "baseline", RuntimeError("NaN"))])["baseline"]
     assert summary["attempts"] == 1 and summary["successes"] == 1 and summary["simulation_failures"] == 1
     assert summary["outcomes"] == {"in basket": 1}
+
+
+def test_release_keeps_everything_the_fingers_may_hold_above_the_basket_rim():
+    station = SimpleNamespace(scenario=load_scenario("grasping_cell"))
+    ws, ee = station.scenario.workspace, station.scenario.end_effector
+    rim = ws.table_height + ws.basket.wall + ws.basket.inner_size[2]
+    for top in (0.02, 0.07, 0.15):  # a flat box, a sphere, a standing cylinder
+        grasp = RobotGrasp(p_RG=np.array([0.5, 0.0, ws.table_height + top]), yaw=0.0, width=0.05, quality=1.0)
+        fingertip_at_pick = pick_tcp_height(grasp.p_RG[2], ws.table_height, ee) - FINGERTIP_BELOW_TCP
+        hang = fingertip_at_pick - ws.table_height  # the most the object can reach below the fingertips
+        fingertip_at_release = _release_height(station, grasp) + PLACE_FINGERTIP_HEIGHT
+        assert fingertip_at_release - hang == pytest.approx(rim + BASKET_RIM_CLEARANCE)
