@@ -23,7 +23,8 @@ def parse_args(argv=None) -> argparse.Namespace:
     p.add_argument("--out", required=True, help="dataset root; written as <out>/<object id>/<n>_<object id>_*")
     p.add_argument("--scenes", type=int, required=True, help="number of scenes (one image each)")
     p.add_argument("--split", choices=SPLITS, default=defaults.split,
-                   help="object seeds from [0, 1e6) for train, [1e6, 2e6) for the held-out test split, [2e6, 3e6) for the validation split that picks the best epoch")
+                   help="object seeds from [0, 1e6) for train, [1e6, 2e6) for the held-out test split, "
+                        "[2e6, 3e6) for the validation split that picks the best epoch")
     p.add_argument("--seed", type=int, default=defaults.seed, help="seed of every random choice")
     p.add_argument("--workers", type=int, default=None,
                    help="worker processes (results do not depend on it; default one, replaced every "
