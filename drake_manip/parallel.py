@@ -69,7 +69,8 @@ def run_episodes(fn: Callable[[Hashable], T], seeds: Iterable[Hashable], workers
 
     Backends: no `ray_address` and `workers` 1: in this process, fn need not be picklable;
     `workers` unset: the same for up to TASKS_PER_WORKER seeds, else one recycled worker process.
-    No `ray_address` and `workers` > 1: that many "spawn" processes (Drake and fork do not mix). `ray_address`: Ray tasks, "local" starting a private cluster of `workers` CPUs (default all
+    No `ray_address` and `workers` > 1: that many "spawn" processes (Drake and fork do not mix).
+    `ray_address`: Ray tasks, "local" starting a private cluster of `workers` CPUs (default all
     of this machine's), anything else passed to `ray.init(address=...)` ("auto", "host:6379");
     `workers` then caps the episodes in flight (default: the cluster's CPUs). A Ray connection already
     made by the caller is used as it is. A seed whose worker dies is re-run up to `max_retries` times,
