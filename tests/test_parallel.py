@@ -61,8 +61,9 @@ def test_an_episode_whose_worker_dies_on_every_allowed_try_is_reported(tmp_path,
 def test_with_lost_a_hopeless_episode_gets_a_stand_in_and_the_others_go_on(tmp_path, monkeypatch):
     crash_once(monkeypatch, tmp_path, 1)
     stand_in = lambda seed, error: ["lost", seed, str(error)]
-    results = run_episodes(draw, [0, 1, 2], workers=2, max_retries=0, lost=stand_in)
-    assert results[0] == draw(0) and results[2] == draw(2)
+    seeds = range(parallel.TASKS_PER_WORKER + 2)  # one recycled worker: no other episode shares the crash
+    results = run_episodes(draw, seeds, max_retries=0, lost=stand_in)
+    assert [r for s, r in zip(seeds, results) if s != 1] == [draw(s) for s in seeds if s != 1]
     assert results[1][:2] == ["lost", 1] and "lost their worker" in results[1][2]
 
 
