@@ -1,6 +1,6 @@
 """Where cluttered pick-and-place attempts fail: runs the clutter protocol of one seed with the
 primitive runner traced every 50 ms, and prints per attempt the object nearest the grasp (kind,
-size, centre height), the fingertip height, the gripper width at the end of the pick, the
+size, centre height), the fingertip height, the grasp width the policy chose, the
 highest rise of that object during the pick, and, when it was lifted and lost, the moment it left
 the fingers (time into the place move and the tool speed then).
 
@@ -16,27 +16,33 @@ from drake_manip import primitives
 from drake_manip.planning import FINGERTIP_BELOW_TCP, pick_tcp_height
 from drake_manip.scenarios._protocol_cli import RunSettings, run_one
 
-trace = []  # (primitive, t, p_WT, {name: p_WO}, gripper width) per check period of the current attempt
+trace = []  # (primitive, t, p_WT, {name: p_WO}, {name: R_TO}) per check period of the current attempt
+run_primitive = primitives.run_primitive
 
 
-def traced_run_primitive(station, simulator, primitive, p_W=(0.0, 0.0, 0.0), theta=0.0, *, timeout=30.0):
-    """primitives.run_primitive, recording tool and object positions every CHECK_PERIOD."""
-    diagram, context = station.diagram, simulator.get_mutable_context()
-    request = primitives.PrimitiveRequest(primitive, tuple(float(v) for v in p_W), float(theta), next(primitives._ids))
-    diagram.GetInputPort("primitive_request").FixValue(context, request)
-    t0 = context.get_time()
-    while True:
-        simulator.AdvanceTo(context.get_time() + primitives.CHECK_PERIOD)
+class TracingSimulator:
+    """The simulator, recording tool and object poses after every AdvanceTo (run_primitive's
+    CHECK_PERIOD steps) of one primitive."""
+
+    def __init__(self, simulator, station, primitive):
+        self._simulator, self._station, self._primitive = simulator, station, primitive
+
+    def __getattr__(self, name):
+        return getattr(self._simulator, name)
+
+    def AdvanceTo(self, t):
+        self._simulator.AdvanceTo(t)
+        station, context = self._station, self._simulator.get_context()
         poses = station.diagram.GetOutputPort("object_poses").Eval(context)
         X_WT = station.tool_frame.CalcPoseInWorld(station.plant.GetMyContextFromRoot(context))
-        trace.append((primitive, context.get_time(), X_WT.translation().copy(),
+        trace.append((self._primitive, context.get_time(), X_WT.translation().copy(),
                       {n: X.translation().copy() for n, X in poses.items()},
                       {n: X_WT.rotation().inverse().multiply(X.rotation()) for n, X in poses.items()}))
-        result = diagram.GetOutputPort("primitive_result").Eval(context)
-        if result.id == request.id and result.status != "running":
-            return primitives.PrimitiveOutcome(result, 0.0, 0.0)
-        if context.get_time() - t0 > timeout:
-            raise RuntimeError(f"{primitive} still running after {timeout} s")
+
+
+def traced_run_primitive(station, simulator, primitive, *args, **kwargs):
+    """primitives.run_primitive on a TracingSimulator."""
+    return run_primitive(station, TracingSimulator(simulator, station, primitive), primitive, *args, **kwargs)
 
 
 def describe(station, attempt, z_table):
