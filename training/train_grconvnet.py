@@ -17,7 +17,7 @@ from pathlib import Path
 
 import numpy as np
 import torch
-from torch.utils.data import DataLoader
+from torch.utils.data import ConcatDataset, DataLoader
 from tqdm import tqdm
 
 from drake_manip.checkpoint import load_checkpoint, save_checkpoint
@@ -47,7 +47,8 @@ def workspace_crop(preset: str) -> CropSpec:
 
 def parse_args(argv=None):
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    p.add_argument("--train", type=Path, required=True, help="training dataset root (Jacquard format)")
+    p.add_argument("--train", type=Path, nargs="+", required=True,
+                   help="training dataset roots (Jacquard format); several are concatenated")
     p.add_argument("--val", type=Path, required=True, help="validation dataset root (held-out objects)")
     p.add_argument("--out", type=Path, required=True, help="run folder: checkpoints, logs, weights")
     p.add_argument("--version", type=int, choices=(1, 2), default=2)
@@ -78,7 +79,8 @@ def main(argv=None) -> dict:
     if args.threads:
         torch.set_num_threads(args.threads)
     crop = workspace_crop(args.crop_preset)
-    train_set = GraspTrainingSet(JacquardDataset(args.train), crop, augment=True, seed=args.seed)
+    train_data = ConcatDataset([JacquardDataset(root) for root in args.train])
+    train_set = GraspTrainingSet(train_data, crop, augment=True, seed=args.seed)
     val_set = GraspTrainingSet(JacquardDataset(args.val), crop)
     if args.init is not None:
         model = load_grconvnet(args.init, device)
@@ -132,14 +134,14 @@ def main(argv=None) -> dict:
             best = metrics["iou_0.25"]
             save_weights(model, args.out / "best.safetensors", {
                 "trained_by": "training/train_grconvnet.py", "epoch": str(epoch + 1),
-                "val_iou_0.25": f"{best:.4f}", "train_data": str(args.train), "seed": str(args.seed),
+                "val_iou_0.25": f"{best:.4f}", "train_data": " ".join(map(str, args.train)), "seed": str(args.seed),
                 "input_crop": json.dumps([crop.top, crop.left, crop.size])})
         save_checkpoint(ckpt_path, {"model": model.state_dict(), "optimizer": optimizer.state_dict(),
                                     "epoch": epoch + 1, "step": step, "best": best, "history": history,
                                     "torch_rng": torch.get_rng_state()})
     writer.close()
     summary = {"command": " ".join(shlex.quote(a) for a in [sys.executable, *sys.argv]),
-               "best_val_iou_0.25": best, "history": history}
+               "train_images": len(train_set), "best_val_iou_0.25": best, "history": history}
     (args.out / "summary.json").write_text(json.dumps(summary, indent=2))
     if args.export is not None:
         export(args, summary)
@@ -153,7 +155,7 @@ def export(args, summary: dict) -> None:
     args.export.parent.mkdir(parents=True, exist_ok=True)
     shutil.copyfile(args.out / "best.safetensors", args.export)
     data = {}
-    for split, root in (("train", args.train), ("val", args.val)):
+    for split, root in [*((f"train {r}", r) for r in args.train), ("val", args.val)]:
         path = Path(root) / "summary.json"
         if path.exists():
             info = json.loads(path.read_text())
@@ -176,7 +178,7 @@ def export(args, summary: dict) -> None:
         "## Data",
         "",
         f"Drake-rendered grasp datasets (Jacquard format, `training/render_grasp_dataset.py`): "
-        f"train `{args.train}`, validation (held-out objects) `{args.val}`.",
+        f"train {', '.join(f'`{r}`' for r in args.train)}, validation (held-out objects) `{args.val}`.",
         "",
         "```json",
         json.dumps(data, indent=2),

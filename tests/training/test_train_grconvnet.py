@@ -38,3 +38,13 @@ def test_train_resume_export_and_evaluate(tiny_data, tmp_path, script):
         ["--weights", str(export), "--data", str(tiny_data / "test"), "--out", str(tmp_path / "eval"), "--grid-rows", "2"])
     assert metrics["images"] == 2 and 0.0 <= metrics["iou_0.25"] <= 1.0
     assert (tmp_path / "eval" / "grid.png").stat().st_size > 1000
+
+
+def test_several_training_roots_are_concatenated(tiny_data, tmp_path, script):
+    roots = [str(tiny_data / "train"), str(tiny_data / "test")]
+    summary = script("training/train_grconvnet.py").main(
+        ["--train", *roots, "--val", str(tiny_data / "test"), "--out", str(tmp_path / "run"),
+         "--channels", "4", "--batch-size", "2", "--epochs", "1", "--export", str(tmp_path / "w.safetensors")])
+    assert summary["train_images"] == 4
+    card = (tmp_path / "w.md").read_text()
+    assert all(f"`{root}`" in card for root in roots)
