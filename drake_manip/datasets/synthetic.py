@@ -480,9 +480,9 @@ class AntipodalLabeller:
                                 | ~at_minus, axis=1)
         # A patch met only by the pad's outermost jaw lines means the object's extreme lies past
         # the pad's side edge: that edge would bear on a face sloping away, and the object turns out.
-        nx = len(g.pad_x_T)
+        nx, nz = len(g.pad_x_T), len(g.pad_z_T)
         for at in (at_plus, at_minus):
-            antipodal &= at.reshape(n, nx, -1)[:, 1:-1].any(axis=(1, 2))
+            antipodal &= at.reshape(n, nx, nz)[:, 1:-1].any(axis=(1, 2))
         return s_minus, s_plus, only_k, antipodal
 
     def _approach_free(self, xy: np.ndarray, yaw: np.ndarray, z_surface: np.ndarray) -> np.ndarray:

@@ -112,3 +112,18 @@ def test_cli_checks_a_label_physically_and_reports_it(tmp_path, script):
     assert isinstance(record["lifted"], bool)
     assert summary["physical_check"]["grasps_executed"] == 1
     assert len(JacquardDataset(tmp_path)) == 1
+
+
+def test_an_object_without_visible_candidates_gets_no_labels():
+    """In dense clutter an object can be hidden under others: no candidate centre, no label, no crash."""
+    from drake_manip.datasets.synthetic import AntipodalLabeller, scene_scenario
+    from drake_manip.station import build_station
+
+    plan = plan_scene(CONFIG, 0)
+    station = build_station(scene_scenario(CONFIG, plan))
+    simulator = station.create_simulator()
+    station.spawn_objects(simulator, np.random.default_rng(plan.spawn_seed))
+    context = simulator.get_context()
+    label_image = np.array(station.diagram.GetOutputPort("label_image").Eval(context).data[..., 0])
+    labeller = AntipodalLabeller(station, context, CONFIG)
+    assert labeller._label_object(0, np.empty((0, 2)), label_image, np.random.default_rng(0)) == []
