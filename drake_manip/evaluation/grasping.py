@@ -4,8 +4,9 @@ An attempt succeeds when an object ends inside the placement basket. A run ends 
 is clear or after `max_failures` failed attempts in a row. Policies map what the camera sees to a
 robot-frame grasp: GR-ConvNet through the station's `grasp` port, or a simple baseline (a
 top-down grasp across the minor axis of the highest object's depth blob) for comparison.
-A grasp that failed is not tried again unchanged while the scene stays as it was: the attempt takes
-the best candidate away from the failed ones, then the candidates turned a quarter turn.
+A grasp that failed is not tried again unchanged while the scene around it stays as it was (the
+depth heightmap within CHANGE_RADIUS of it, so a success elsewhere does not make it new): the
+attempt takes the best candidate away from the failed ones, then the candidates turned a quarter turn.
 """
 
 from __future__ import annotations
@@ -19,7 +20,7 @@ import numpy as np
 from scipy import ndimage
 
 from drake_manip.camera import heightmap
-from drake_manip.evaluation.success import object_in_bin, object_lifted
+from drake_manip.evaluation.success import heightmap_changed, object_in_bin, object_lifted
 from drake_manip.grasp import RobotGrasp
 from drake_manip.planning import FINGERTIP_BELOW_TCP, PLACE_FINGERTIP_HEIGHT, pick_tcp_height
 from drake_manip.primitives import run_primitive
@@ -57,13 +58,17 @@ def grconvnet_policy(station, context) -> list[RobotGrasp]:
     return station.diagram.GetOutputPort("grasps").Eval(context)
 
 
-def baseline_policy(station, context) -> list[RobotGrasp]:
-    """Top-down grasp across the minor axis of the highest object's blob in the depth heightmap."""
-    workspace = station.heightmap_workspace()
+def observed_heightmap(station, context) -> np.ndarray:
+    """The depth heightmap of the station's heightmap workspace from the camera's current frame."""
     color = station.diagram.GetOutputPort("color_image").Eval(context).data[:, :, :3]
     depth = station.diagram.GetOutputPort("depth_image").Eval(context).data[:, :, 0]
-    _, hm = heightmap(np.ascontiguousarray(color), depth, station.intrinsics().K,
-                      station.X_WC.GetAsMatrix4(), workspace)
+    return heightmap(np.ascontiguousarray(color), depth, station.intrinsics().K,
+                     station.X_WC.GetAsMatrix4(), station.heightmap_workspace())[1]
+
+
+def baseline_policy(station, context) -> list[RobotGrasp]:
+    """Top-down grasp across the minor axis of the highest object's blob in the depth heightmap."""
+    workspace, hm = station.heightmap_workspace(), observed_heightmap(station, context)
     if hm.max() < 0.01:
         raise ValueError("baseline policy: nothing higher than 1 cm in the workspace")
     peak = np.unravel_index(np.argmax(hm), hm.shape)
@@ -91,6 +96,23 @@ def _same_grasp(a: RobotGrasp, b: RobotGrasp) -> bool:
     """Within RETRY_RADIUS and RETRY_YAW of each other (yaw modulo a half turn: the jaws are symmetric)."""
     dyaw = abs((a.yaw - b.yaw + np.pi / 2) % np.pi - np.pi / 2)
     return bool(np.linalg.norm(a.p_RG - b.p_RG) < RETRY_RADIUS and dyaw < RETRY_YAW)
+
+
+CHANGE_RADIUS = 0.06  # m: the heightmap this close to a failed grasp says whether the scene there changed
+CHANGE_CELLS = 25     # cells (1 cm² at 2 mm) that must move by more than 1 cm
+
+
+def still_failing(failed: list[tuple[RobotGrasp, np.ndarray]], hm: np.ndarray, workspace) -> list[tuple[RobotGrasp, np.ndarray]]:
+    """The failed grasps (each with the heightmap seen after it failed) around which `hm` shows
+    no change: trying them again would meet the same scene."""
+    rows, cols = np.indices(hm.shape)
+    kept = []
+    for grasp, hm_then in failed:
+        row, col = workspace.world_to_pixel(grasp.p_RG)
+        near = np.hypot(rows - row, cols - col) <= CHANGE_RADIUS / workspace.resolution
+        if not heightmap_changed(hm_then[near], hm[near], min_cells=CHANGE_CELLS):
+            kept.append((grasp, hm_then))
+    return kept
 
 
 def untried(candidates: list[RobotGrasp], failed: list[RobotGrasp]) -> list[RobotGrasp]:
@@ -155,7 +177,7 @@ def _release_height(station, grasp: RobotGrasp) -> float:
 def attempt_pick_and_place(station, simulator, policy: Policy, policy_name: str, run: int,
                            index: int, failed: list[RobotGrasp] = ()) -> Attempt:
     """Observe, detect, pick, and (if something is held) place it in the basket, then go home.
-    `failed`: grasps that failed since the scene last changed, not to be repeated (`untried`)."""
+    `failed`: grasps that failed where the scene has not changed since, not to be repeated (`untried`)."""
     basket = station.scenario.workspace.basket
     if basket is None:
         raise ValueError(f"scenario {station.scenario.name!r} has no workspace.basket to place into")

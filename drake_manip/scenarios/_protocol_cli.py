@@ -15,7 +15,8 @@ from pathlib import Path
 import numpy as np
 
 from drake_manip.evaluation.grasping import (
-    POLICIES, Attempt, attempt_pick_and_place, objects_on_table, simulation_failure, summarize,
+    POLICIES, Attempt, attempt_pick_and_place, objects_on_table, observed_heightmap, simulation_failure, still_failing,
+    summarize,
 )
 from drake_manip.parallel import add_arguments, check_backend, run_episodes
 from drake_manip.scenario import load_scenario
@@ -79,10 +80,11 @@ def run_one(settings: RunSettings, key: tuple[str, int], meshcat=None, record_to
     if record_to is not None:
         meshcat.StartRecording()
     station.spawn_objects(simulator, np.random.default_rng(seed))
-    attempts, failures, failed = [], 0, []  # failed: the grasps tried since the last success
+    attempts, failures, failed = [], 0, []  # failed: (grasp, heightmap after it) where nothing changed since
     while objects_on_table(station, simulator.get_context()) and failures < settings.max_failures:
         try:
-            attempt = attempt_pick_and_place(station, simulator, POLICIES[policy], policy, run, len(attempts), failed)
+            attempt = attempt_pick_and_place(station, simulator, POLICIES[policy], policy, run, len(attempts),
+                                             [g for g, _ in failed])
         except RuntimeError as error:  # the simulation failed (e.g. a non-finite contact solve): the run ends
             attempts.append(simulation_failure(run, len(attempts), policy, error))
             break
@@ -90,7 +92,10 @@ def run_one(settings: RunSettings, key: tuple[str, int], meshcat=None, record_to
         if settings.images is not None:
             _save_frame(station, simulator.get_context(), attempt, settings.images)
         failures = 0 if attempt.success else failures + 1
-        failed = [] if attempt.success else failed + attempt.tried()
+        hm = observed_heightmap(station, simulator.get_context())
+        failed = still_failing(failed, hm, station.heightmap_workspace())
+        if not attempt.success:
+            failed += [(g, hm) for g in attempt.tried()]
         if not settings.clutter:
             break
     if record_to is not None:

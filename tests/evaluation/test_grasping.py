@@ -6,7 +6,8 @@ from types import SimpleNamespace
 import numpy as np
 import pytest
 
-from drake_manip.evaluation.grasping import BASKET_RIM_CLEARANCE, _release_height, untried
+from drake_manip.camera import Workspace
+from drake_manip.evaluation.grasping import CHANGE_RADIUS, BASKET_RIM_CLEARANCE, _release_height, still_failing, untried
 from drake_manip.grasp import RobotGrasp
 from drake_manip.planning import FINGERTIP_BELOW_TCP, PLACE_FINGERTIP_HEIGHT, pick_tcp_height
 from drake_manip.scenario import load_scenario
@@ -36,6 +37,20 @@ def test_a_grasp_far_enough_or_turned_enough_is_new():
     a = grasp(0.40, 0.0)
     assert untried([a], [grasp(0.43, 0.0)])[0] is a  # 3 cm away
     assert untried([a], [grasp(0.40, 0.5)])[0] is a  # 29 degrees turned
+
+
+def test_a_failed_grasp_is_forgotten_only_when_the_heightmap_near_it_changes():
+    workspace = Workspace(0.2, -0.224)
+    then = np.zeros(workspace.shape, np.float32)
+    then[100:130, 100:130] = 0.05  # the object the grasp failed on
+    g = RobotGrasp(p_RG=workspace.pixel_to_world(115, 115, 0.05), yaw=0.0, width=0.06)
+    far = then.copy()
+    far[10:40, 10:40] = 0.05  # an object moved in far away: a success elsewhere changes nothing here
+    assert [kept for kept, _ in still_failing([(g, then)], far, workspace)] == [g]
+    near = then.copy()
+    edge = 115 + int(0.8 * CHANGE_RADIUS / workspace.resolution)
+    near[edge - 5:edge + 5, 110:120] = 0.04  # a neighbour removed (or dropped) within the radius
+    assert still_failing([(g, then)], near, workspace) == []
 
 
 def test_when_everything_failed_the_candidates_are_tried_again():
