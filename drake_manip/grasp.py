@@ -184,15 +184,17 @@ def label_maps(
     """Training maps (q, angle, width), float32 of ``shape`` (rows, cols), from labelled rectangles.
 
     The middle third of each rectangle along its grasp axis gets Q = 1, the rectangle's angle and its
-    opening width divided by ``width_scale`` (clipped to [0, 1]); later rectangles overwrite earlier
-    ones where they overlap, and everything else is 0.
+    opening width divided by ``width_scale`` (clipped to [0, 1]); everything else is 0. Where
+    rectangles overlap the narrowest opening wins (ties: the later one), so a pixel with grasps
+    across both sides of a box learns the one across the short side, not whichever came last:
+    the angle map regresses one angle per pixel, and a mix of crossed targets averages to none.
     """
     if width_scale <= 0:
         raise ValueError(f"width_scale must be > 0, got {width_scale}")
     q = np.zeros(shape, dtype=np.float32)
     angle = np.zeros(shape, dtype=np.float32)
     width = np.zeros(shape, dtype=np.float32)
-    for rect in rectangles:
+    for rect in sorted(rectangles, key=lambda r: -r.width):  # stable: equal widths keep their order
         inner = rect.middle_third().corners
         rows, cols = skimage.draw.polygon(inner[:, 1], inner[:, 0], shape)
         q[rows, cols] = 1.0

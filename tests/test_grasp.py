@@ -159,6 +159,18 @@ def test_label_maps_rotated_rectangle_area():
     np.testing.assert_allclose(angle[q == 1], np.deg2rad(30), rtol=1e-6)
 
 
+def test_label_maps_where_grasps_cross_the_narrowest_opening_wins_in_any_order():
+    # Two grasps on one 40 x 80 px box top: across the short side (opening 50 px, axis along the
+    # columns) and across the long side (opening 90 px, axis along the rows); their middle thirds overlap.
+    short = GraspRectangle.from_grasp((64.0, 64.0), 0.0, 50.0, 20.0)
+    long = GraspRectangle.from_grasp((64.0, 64.0), np.pi / 2, 90.0, 20.0)
+    for order in ([short, long], [long, short]):
+        q, angle, width = label_maps(order, (128, 128))
+        np.testing.assert_allclose(angle[64, 64], 0.0, atol=1e-9)
+        assert width[64, 64] == pytest.approx(50.0 / 150.0)
+        assert np.any(angle_difference(angle[q == 1], np.pi / 2) < 1e-6)  # the long-side grasp keeps its own pixels
+
+
 # --- frame conversions --------------------------------------------------------------------------
 
 
