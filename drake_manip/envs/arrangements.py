@@ -10,7 +10,9 @@ tightly packed blocks (about 3 mm apart) and, where the count allows, one isolat
 The station builds its objects from the scenario's object set, so the env builds a pool of toy
 blocks with enough of every kind for its case (`make_objects` cycles through the kinds), puts the
 case's blocks at their poses `SPAWN_GAP` above where they rest, parks the rest of the pool, and
-lets the scene settle. The task is then clutter removal (`ClutterRemoval`).
+lets the scene settle. The task is then clutter removal (`ClutterRemoval`). Each reset moves every
+block by a small jitter drawn from its seed (`JITTER`), so that the test runs of a case differ as
+they would on a real table instead of repeating one deterministic episode.
 """
 
 from __future__ import annotations
@@ -30,6 +32,10 @@ from drake_manip.envs.clutter import ClutterRemoval
 CASES_DIR = Path(__file__).parent / "arrangements"
 NUM_CASES = 11
 SPAWN_GAP = 0.002  # m between each block and where it rests, at spawn
+# Largest shift (m, along x and y) and turn (degrees) of a block per reset: two neighbours moving
+# towards each other close at most 2 x 0.75 mm plus 0.87 mm of a 10 cm block's corner swing,
+# inside the ~3 mm gaps of the packed cases, so no pair starts interpenetrating.
+JITTER = (0.00075, 0.5)
 
 
 @dc.dataclass(frozen=True)
@@ -78,12 +84,14 @@ def pool_size(layout: list[Placement]) -> int:
 class ChallengingArrangements(ClutterRemoval):
     """Clutter removal from the hand-made layout of test case `case` (1..11).
 
-    The layout is fixed: the seed given to `reset` changes nothing. Keyword arguments go to
-    `PrimitiveEnv`; the action cap defaults to ACTIONS_PER_OBJECT per block of the case.
+    The seed given to `reset` draws each block's jitter (uniform within `jitter`, shift in m
+    and turn in degrees; (0, 0) gives the authored layout on every seed). Keyword arguments go
+    to `PrimitiveEnv`; the action cap defaults to ACTIONS_PER_OBJECT per block of the case.
     """
 
-    def __init__(self, case: int = 1, *, max_actions: int | None = None, **kwargs):
-        self.case = case
+    def __init__(self, case: int = 1, *, max_actions: int | None = None,
+                 jitter: tuple[float, float] = JITTER, **kwargs):
+        self.case, self.jitter = case, jitter
         self.layout = load_case(case)
         super().__init__(pool_size(self.layout), object_set="toy_blocks", drop_box=False,
                          max_actions=max_actions or ACTIONS_PER_OBJECT * len(self.layout), **kwargs)
@@ -105,10 +113,13 @@ class ChallengingArrangements(ClutterRemoval):
         plant, plant_context = self.station.plant, self._plant_context()
         for i in sorted(set(range(len(self.station.objects))) - set(self.assignment)):
             self._park(i)
+        shift, turn = self.jitter
         for block, i in enumerate(self.assignment):
             X_WO = self.authored_pose(block)
+            dx, dy = rng.uniform(-shift, shift, size=2)
+            R = RotationMatrix.MakeZRotation(np.deg2rad(rng.uniform(-turn, turn))) @ X_WO.rotation()
             plant.SetFreeBodyPose(plant_context, self._bodies[i],
-                                  RigidTransform(X_WO.rotation(), X_WO.translation() + [0, 0, SPAWN_GAP]))
+                                  RigidTransform(R, X_WO.translation() + [dx, dy, SPAWN_GAP]))
             plant.SetFreeBodySpatialVelocity(plant_context, self._bodies[i], SpatialVelocity(np.zeros(3), np.zeros(3)))
         instances = [self.station.object_instances[i] for i in self.assignment]
         objects.settle(self.simulator, plant, instances, z_floor=self.obs_workspace.z_table - 0.05)

@@ -36,3 +36,17 @@ def test_case_settles_where_it_was_authored(case):
     query = env.station.diagram.GetOutputPort("query_object").Eval(env.simulator.get_context())
     assert max((pair.depth for pair in query.ComputePointPairPenetration()), default=0.0) < 0.004
     env.close()
+
+
+def _settled_positions(env, seed: int) -> np.ndarray:
+    _, info = env.reset(seed=seed)
+    return np.array([info["object_positions"][env.station.objects[i].name] for i in env.assignment])
+
+
+def test_each_seed_jitters_the_layout_and_zero_jitter_repeats_it():
+    jittered, exact = ChallengingArrangements(1), ChallengingArrangements(1, jitter=(0.0, 0.0))
+    a, b = _settled_positions(jittered, 0), _settled_positions(jittered, 1)
+    assert 1e-4 < np.abs(a[:, :2] - b[:, :2]).max() < 0.005
+    np.testing.assert_array_equal(a, _settled_positions(jittered, 0))
+    np.testing.assert_allclose(_settled_positions(exact, 0), _settled_positions(exact, 1), atol=1e-9)
+    jittered.close(), exact.close()
