@@ -41,6 +41,8 @@ def parse_args(argv=None) -> argparse.Namespace:
                    help="most positive grasps kept per object")
     p.add_argument("--friction", type=float, default=defaults.friction,
                    help="friction coefficient of the labeller's friction cone")
+    p.add_argument("--com-offset", type=float, default=defaults.com_offset,
+                   help="largest distance (m) from the object's centre of mass to a labelled grasp axis")
     p.add_argument("--no-progress", action="store_true", help="hide the progress bar")
     return p.parse_args(argv)
 
@@ -51,7 +53,7 @@ def main(argv=None) -> int:
     config = SyntheticConfig(
         object_set=args.object_set, split=args.split, seed=args.seed, min_objects=args.min_objects,
         max_objects=args.max_objects, difficulty=args.difficulty, max_grasps_per_object=args.max_grasps,
-        friction=args.friction, check_fraction=args.check_fraction, checks_per_scene=args.checks_per_scene,
+        friction=args.friction, com_offset=args.com_offset, check_fraction=args.check_fraction, checks_per_scene=args.checks_per_scene,
     )
     summary = generate_dataset(args.out, config, args.scenes, workers=args.workers, progress=not args.no_progress)
     report = {key: summary[key] for key in ("split", "scenes", "grasps", "grasps_per_object",

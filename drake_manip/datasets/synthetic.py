@@ -39,7 +39,10 @@ entry and exit parameters and the outward normals there. With it:
    the pad (not only its outermost jaw lines, where the pad's edge would bear on a face sloping
    away); the contacts lie at least ``clearance`` inside the open fingers (the opening needed,
    contact width plus clearance on each side, fits in the stroke) and are more than the
-   planner's minimum grasp width apart; and the fingers and palm descending vertically to
+   planner's minimum grasp width apart; the grasp axis passes within ``com_offset`` of the
+   object's centre of mass in the horizontal plane, so that lifting twists the object little
+   about the axis (a long box is labelled across its middle, not near its ends, which taught
+   the network to grasp long boxes near an end along their length); and the fingers and palm descending vertically to
    that depth touch nothing: the highest point of any object under each box's footprint (points
    4 mm apart looked up in a 2 mm height map of all objects, dilated so that nothing between the
    points is missed) lies below the box's bottom.
@@ -98,6 +101,7 @@ class SyntheticConfig:
     max_grasps_per_object: int = 30
     friction: float = 0.5
     clearance: float = 0.01
+    com_offset: float = 0.015
     check_fraction: float = 0.0
     checks_per_scene: int = 1
 
@@ -398,6 +402,9 @@ class AntipodalLabeller:
         self.pieces = [p for i in range(len(station.objects))
                        for p in pieces_of_body(query_object, station.plant, station.object_body(i), i)]
         self.bodies = [int(station.object_body(i).index()) for i in range(len(station.objects))]
+        plant_context = station.plant.GetMyContextFromRoot(context)
+        self.p_WScm_xy = np.array([station.plant.CalcCenterOfMassPositionInWorld(plant_context, [instance])[:2]
+                                   for instance in station.object_instances]).reshape(-1, 2)
         self.K = station.camera_info.intrinsic_matrix()
         self.X_WC = station.X_WC.GetAsMatrix4()
         self.X_CW = station.X_WC.inverse().GetAsMatrix4()
@@ -519,7 +526,10 @@ class AntipodalLabeller:
         extent = np.maximum(s_plus, -s_minus)
         fits = extent <= self.gripper.half_opening - cfg.clearance
         wide_enough = s_plus - s_minus > self.min_width
-        good = only_k & antipodal & fits & wide_enough
+        axis = np.column_stack([np.cos(yaw), np.sin(yaw)])
+        to_com = self.p_WScm_xy[k] - xy
+        near_com = np.abs(axis[:, 0] * to_com[:, 1] - axis[:, 1] * to_com[:, 0]) <= cfg.com_offset
+        good = only_k & antipodal & fits & wide_enough & near_com
         good[good] = self._approach_free(xy[good], yaw[good], z1[good])
         if not good.any():
             return []

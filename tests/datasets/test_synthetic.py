@@ -127,3 +127,35 @@ def test_an_object_without_visible_candidates_gets_no_labels():
     label_image = np.array(station.diagram.GetOutputPort("label_image").Eval(context).data[..., 0])
     labeller = AntipodalLabeller(station, context, CONFIG)
     assert labeller._label_object(0, np.empty((0, 2)), label_image, np.random.default_rng(0)) == []
+
+
+def test_every_grasp_axis_passes_near_the_centre_of_mass_of_a_long_box():
+    """A 13.1 cm box (household seed 214) alone: labels across its middle only, none near its ends."""
+    import dataclasses
+
+    from drake_manip.datasets.synthetic import AntipodalLabeller
+    from drake_manip.scenario import load_scenario
+    from drake_manip.station import build_station
+
+    scenario = load_scenario("grasping_cell")
+    scenario.objects.set, scenario.objects.count, scenario.objects.seed = "household", 1, 214
+    scenario.objects.drop_box = False
+    station = build_station(scenario)
+    simulator = station.create_simulator()
+    station.spawn_objects(simulator, np.random.default_rng(0))
+    context = simulator.get_context()
+    label_image = np.array(station.diagram.GetOutputPort("label_image").Eval(context).data[..., 0])
+    depth = np.array(station.diagram.GetOutputPort("depth_image").Eval(context).data[..., 0], dtype=np.float32)
+    p_WScm = station.plant.CalcCenterOfMassPositionInWorld(station.plant.GetMyContextFromRoot(context),
+                                                           station.object_instances)
+
+    def axis_distances(com_offset: float) -> np.ndarray:
+        config = dataclasses.replace(CONFIG, object_set="household", com_offset=com_offset)
+        labels = AntipodalLabeller(station, context, config).label(label_image, depth, np.random.default_rng(0))
+        assert labels
+        d = np.array([p_WScm[:2] - g.p_WG[:2] for g in labels])
+        yaw = np.array([g.yaw for g in labels])
+        return np.abs(np.cos(yaw) * d[:, 1] - np.sin(yaw) * d[:, 0])
+
+    assert axis_distances(0.015).max() <= 0.015
+    assert axis_distances(1.0).max() > 0.04  # without the rule, grasps near the ends are labelled too
