@@ -42,7 +42,7 @@ def main() -> None:
     station.set_default_commands(context)  # the arm at home, out of view
     plant_context = station.plant.GetMyMutableContextFromRoot(context)
     print(f"weights {args.weights}; box seed {args.seed}, half height {spec.half_height - 0.001:.4f} m")
-    print("| yaw (deg) | p_WB xy (m) | centre error (cm) | axis to long side (deg) | width (cm) | Q |")
+    print("| yaw (deg) | p_WB xy (m) | centre error (cm; along and across the length) | axis to long side (deg) | width (cm) | Q |")
     print("|---|---|---|---|---|---|")
     for yaw_deg in (0, 30, 60, 90, 135):
         for xy in ((0.45, 0.025), (0.55, -0.025)):
@@ -52,7 +52,9 @@ def main() -> None:
             g = station.diagram.GetOutputPort("grasp").Eval(context)
             error = 100 * np.linalg.norm(g.p_RG[:2] - np.array(xy))
             axis = math.degrees(angle_difference(g.yaw, math.radians(yaw_deg)))
-            print(f"| {yaw_deg} | {xy} | {error:.2f} | {axis:.0f} | {100 * g.width:.1f} | {g.quality:.2f} |")
+            d = 100 * (g.p_RG[:2] - np.array(xy))
+            c, s = math.cos(math.radians(yaw_deg)), math.sin(math.radians(yaw_deg))
+            print(f"| {yaw_deg} | {xy} | {error:.2f} ({c * d[0] + s * d[1]:+.1f} along, {-s * d[0] + c * d[1]:+.1f} across) | {axis:.0f} | {100 * g.width:.1f} | {g.quality:.2f} |")
 
 
 if __name__ == "__main__":
