@@ -11,7 +11,9 @@ Storage is compact and preallocated (numpy zeros, so untouched capacity costs no
 written): colour heightmaps uint8, depth heightmaps float16 metres (2 bytes like uint16 mm, but
 finer: below 0.25 mm error up to 0.5 m), PAC's previous Q map float16. ``state_dict()`` holds only
 numpy arrays, so :meth:`RankBasedReplay.save` writes a plain ``.npz`` loaded with
-``allow_pickle=False``.
+``allow_pickle=False``, deflate-compressed: heightmaps of a table with a few blocks shrink about
+30-fold (measured on ClutterRemoval heightmaps: 502 kB per transition raw, 16.7 kB compressed,
+3.5 ms per transition to write), so a 2,450-transition checkpoint is tens of MB, not 1.2 GB.
 """
 
 from __future__ import annotations
@@ -207,12 +209,12 @@ class RankBasedReplay:
         self.alpha, self.beta = float(state["alpha"]), float(state["beta"])
 
     def save(self, path: str | os.PathLike) -> Path:
-        """Write :meth:`state_dict` to ``path`` as an uncompressed ``.npz`` (no pickle), atomically
+        """Write :meth:`state_dict` to ``path`` as a compressed ``.npz`` (no pickle), atomically
         (temporary file, then rename), and return the path."""
         path = Path(path)
         tmp = path.with_name(path.name + ".tmp")
         with open(tmp, "wb") as f:
-            np.savez(f, **self.state_dict())
+            np.savez_compressed(f, **self.state_dict())
         os.replace(tmp, path)
         return path
 

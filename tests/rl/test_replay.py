@@ -117,6 +117,20 @@ def test_state_round_trips_through_npz_without_pickle(tmp_path):
         RankBasedReplay(7, shape=SHAPE, with_prev_q=True).load_state_dict(buffer.state_dict())
 
 
+def test_a_saved_buffer_of_table_heightmaps_is_compressed(tmp_path):
+    """A flat table with one block (what heightmaps mostly are) is stored far below its raw bytes."""
+    shape = (224, 224)
+    color = np.full((*shape, 3), 120, np.uint8)
+    depth = np.zeros(shape, np.float32)
+    color[100:125, 80:130], depth[100:125, 80:130] = (200, 40, 40), 0.05
+    buffer = RankBasedReplay(4, shape=shape)
+    for _ in range(4):
+        buffer.add(Transition(color, depth, "pick", 112, 105, 0.0, 1.0, color, depth, False))
+    path = buffer.save(tmp_path / "replay.npz")
+    assert path.stat().st_size < buffer.nbytes / 20
+    assert np.array_equal(RankBasedReplay.load(path).state_dict()["data/depth"], buffer.state_dict()["data/depth"])
+
+
 def test_bad_transitions_name_expected_and_got():
     buffer = RankBasedReplay(2, shape=SHAPE)
     t = _transition(1)
