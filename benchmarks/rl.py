@@ -122,7 +122,7 @@ def measure_replay(trainer: Trainer) -> list[dict]:
         size = trainer.replay.save(Path(tmp) / "replay.npz").stat().st_size
     n = len(trainer.replay)
     rows.append({"measure": "replay on disk (.npz), RoManNet", "value": size / n * 1000 / 2**20,
-                 "unit": "MiB/1000 transitions", "detail": f"uncompressed npz of {n} transitions, scaled"})
+                 "unit": "MiB/1000 transitions", "detail": f"compressed npz of {n} transitions, scaled"})
     return rows
 
 
