@@ -92,12 +92,12 @@ def run_one(settings: RunSettings, key: tuple[str, int], meshcat=None, record_to
         if settings.images is not None:
             _save_frame(station, simulator.get_context(), attempt, settings.images)
         failures = 0 if attempt.success else failures + 1
-        hm = observed_heightmap(station, simulator.get_context())
+        if not settings.clutter:
+            break
+        hm = observed_heightmap(station, simulator.get_context())  # only a next attempt of this run needs it
         failed = still_failing(failed, hm, station.heightmap_workspace())
         if not attempt.success:
             failed += [(g, hm) for g in attempt.tried()]
-        if not settings.clutter:
-            break
     if record_to is not None:
         meshcat.StopRecording()
         meshcat.PublishRecording()
