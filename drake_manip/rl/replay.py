@@ -12,8 +12,9 @@ written): colour heightmaps uint8, depth heightmaps float16 metres (2 bytes like
 finer: below 0.25 mm error up to 0.5 m), PAC's previous Q map float16. ``state_dict()`` holds only
 numpy arrays, so :meth:`RankBasedReplay.save` writes a plain ``.npz`` loaded with
 ``allow_pickle=False``, deflate-compressed: heightmaps of a table with a few blocks shrink about
-30-fold (measured on ClutterRemoval heightmaps: 502 kB per transition raw, 16.7 kB compressed,
-3.5 ms per transition to write), so a 2,450-transition checkpoint is tens of MB, not 1.2 GB.
+30-fold (ClutterRemoval heightmaps: 502 kB per transition raw, 17.6 kB compressed, 2.4 ms per
+transition to write; `results/diagnostics/replay_checkpoint_size.py`), so a 2,450-transition
+checkpoint is tens of MB, not 1.2 GB.
 """
 
 from __future__ import annotations
