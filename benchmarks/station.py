@@ -3,9 +3,11 @@ and RGB-D render time at 224x224 and 640x480, each as a ratio to a baseline meas
 same run (the empty cell for simulation, the 224x224 frame for rendering). The real-time factor
 is also given per CPU second of this process, which other jobs on a shared machine depress less
 than the wall-clock one; the fastest object's speed at the end of each timed simulation shows
-whether the scene stayed at rest.
+whether the scene stayed at rest. Each scene is timed over ``--repeats`` windows of
+``--sim-seconds`` one after another, and the median is reported beside the slowest and fastest:
+on this shared machine one window swings by a quarter.
 
-    python benchmarks/station.py [--out benchmarks/results] [--sim-seconds 2]
+    python benchmarks/station.py [--out benchmarks/results] [--sim-seconds 5] [--repeats 3]
 Targets on 2 cores: a settled 10-object scene at >= 5x real time; a 640x480 frame <= 40 ms.
 """
 
@@ -38,18 +40,22 @@ def _scenario(count: int, object_set: str = "toy_blocks", size: tuple[int, int] 
     return s
 
 
-def measure_sim(count: int, object_set: str, sim_seconds: float) -> dict:
+def measure_sim(count: int, object_set: str, sim_seconds: float, repeats: int) -> dict:
     t0 = time.perf_counter()
     station = build_station(_scenario(count, object_set))
     simulator = station.create_simulator()
     build = time.perf_counter() - t0
     settle = station.spawn_objects(simulator) if count else 0.0
     context = simulator.get_context()
-    t0, cpu0 = time.perf_counter(), time.process_time()
-    simulator.AdvanceTo(context.get_time() + sim_seconds)
-    wall, cpu = time.perf_counter() - t0, time.process_time() - cpu0
+    wall_rtf, cpu_rtf = [], []
+    for _ in range(repeats):
+        t0, cpu0 = time.perf_counter(), time.process_time()
+        simulator.AdvanceTo(context.get_time() + sim_seconds)
+        wall_rtf.append(sim_seconds / (time.perf_counter() - t0))
+        cpu_rtf.append(sim_seconds / (time.process_time() - cpu0))
     return {"case": f"simulate {count} {object_set}", "build_s": build, "settle_sim_s": settle,
-            "real_time_factor": sim_seconds / wall, "cpu_real_time_factor": sim_seconds / cpu,
+            "real_time_factor": float(np.median(wall_rtf)), "rtf_min": min(wall_rtf), "rtf_max": max(wall_rtf),
+            "cpu_real_time_factor": float(np.median(cpu_rtf)),
             "end_speed_mm_s": 1e3 * _max_object_speed(station, context)}
 
 
@@ -83,12 +89,13 @@ def measure_render(size: tuple[int, int], frames: int) -> dict:
 def main(argv=None) -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--out", type=Path, default=Path("benchmarks/results"))
-    parser.add_argument("--sim-seconds", type=float, default=2.0)
+    parser.add_argument("--sim-seconds", type=float, default=5.0, help="simulated seconds per timed window")
+    parser.add_argument("--repeats", type=int, default=3, help="timed windows per scene (median reported)")
     parser.add_argument("--frames", type=int, default=20)
     args = parser.parse_args(argv)
-    rows = [measure_sim(0, "toy_blocks", args.sim_seconds)]
-    for count in (10, 30):
-        rows.append(measure_sim(count, "toy_blocks", args.sim_seconds))
+    if args.repeats < 1 or args.sim_seconds <= 0:
+        parser.error(f"--repeats must be >= 1 and --sim-seconds > 0, got {args.repeats} and {args.sim_seconds}")
+    rows = [measure_sim(count, "toy_blocks", args.sim_seconds, args.repeats) for count in (0, 10, 30)]
     base_rtf = rows[0]["real_time_factor"]
     for row in rows:
         row["rtf_vs_empty"] = row["real_time_factor"] / base_rtf
