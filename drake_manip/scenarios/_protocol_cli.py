@@ -7,6 +7,7 @@ from __future__ import annotations
 import argparse
 import dataclasses as dc
 import functools
+import hashlib
 import json
 import os
 import time
@@ -39,6 +40,8 @@ def parser(description: str, *, objects: int, runs: int) -> argparse.ArgumentPar
                    help="camera pose fitted by scenarios.calibration (default: the true pose)")
     p.add_argument("--max-failures", type=int, default=10, help="failed attempts in a row that end a run")
     p.add_argument("--out", type=Path, default=None, help="output folder")
+    p.add_argument("--resume", action="store_true",
+                   help="keep the runs already in OUT/results.json (same settings, any --runs) and run the rest")
     p.add_argument("--save-images", action="store_true", help="save each frame with the chosen grasp drawn")
     p.add_argument("--meshcat", action="store_true", help="show the run live in Meshcat (--workers 1 only)")
     p.add_argument("--record", action="store_true",
@@ -179,9 +182,35 @@ def outcomes(results: dict) -> list[dict]:
     return [{k: v for k, v in attempt.items() if k != "times"} for attempt in results["attempts"]]
 
 
+#: Settings a results.json must share with this invocation for its runs to be resumed.
+RESUME_KEYS = ("protocol", "objects_per_run", "seed", "arm", "object_set", "max_failures", "weights",
+               "weights_sha256", "calibration")
+
+
+def resumable_runs(path: Path, header: dict, keys: list[tuple[str, int]]) -> dict[tuple[str, int], list[Attempt]]:
+    """The runs of an earlier results.json that this invocation would repeat exactly (every run is a
+    function of its settings and (policy, seed)), by key; raises SystemExit naming what differs."""
+    try:
+        old = json.loads(path.read_text())
+        differ = [f"{k} {old.get(k)!r} (now {header.get(k)!r})" for k in RESUME_KEYS if old.get(k) != header.get(k)]
+        runs: dict[tuple[str, int], list[Attempt]] = {}
+        for a in old["attempts"] if not differ else []:
+            runs.setdefault((a["policy"], old["seed"] + a["run"]), []).append(Attempt(**a))
+    except (json.JSONDecodeError, KeyError, TypeError, AttributeError) as e:
+        raise SystemExit(f"{path}: cannot resume from it, not a protocol results file ({type(e).__name__}: {e})") from None
+    if differ:
+        raise SystemExit(f"{path}: cannot resume, it was run with other settings: " + "; ".join(differ))
+    return {key: attempts for key, attempts in runs.items() if key in keys}
+
+
+def _sha256(path: Path) -> str:
+    return hashlib.sha256(path.read_bytes()).hexdigest()
+
+
 def run_protocol(args, *, name: str, objects_per_run: int, clutter: bool) -> dict:
     """Run the protocol for each policy and seed; keep results.json current as runs finish, and
-    print a table at the end. Attempts are listed by policy, then seed, whatever finished first."""
+    print a table at the end. Attempts are listed by policy, then seed, whatever finished first.
+    With ``--resume`` the runs already in OUT/results.json are kept and only the others run."""
     from tqdm import tqdm
 
     out = args.out or Path("out") / name
@@ -195,10 +224,14 @@ def run_protocol(args, *, name: str, objects_per_run: int, clutter: bool) -> dic
 
         meshcat = StartMeshcat()
     header = {"protocol": name, "objects_per_run": objects_per_run, "runs": args.runs,
-              "seed": args.seed, "arm": args.arm, "object_set": args.object_set,
+              "seed": args.seed, "arm": args.arm, "object_set": args.object_set, "max_failures": args.max_failures,
               "weights": str(args.weights) if "grconvnet" in policies else None,
+              "weights_sha256": _sha256(args.weights) if "grconvnet" in policies else None,
+              "calibration": str(args.calibration) if args.calibration is not None else None,
               "workers": args.workers, "ray_address": args.ray_address}
     started, finished = time.perf_counter(), {}
+    if args.resume and (out / "results.json").exists():
+        finished.update(resumable_runs(out / "results.json", header, keys))
 
     def results(complete: bool) -> dict:
         attempts = [a for key in keys for a in finished.get(key, [])]
@@ -206,7 +239,7 @@ def run_protocol(args, *, name: str, objects_per_run: int, clutter: bool) -> dic
                 "wall_time_s": round(time.perf_counter() - started, 1),
                 "summary": summarize(attempts), "attempts": [dc.asdict(a) for a in attempts]}
 
-    bar = tqdm(total=len(keys), desc=name, unit="run")
+    bar = tqdm(total=len(keys), initial=len(finished), desc=name, unit="run")
 
     def progress(key, attempts: list[Attempt]) -> None:
         finished[key] = attempts
@@ -219,7 +252,8 @@ def run_protocol(args, *, name: str, objects_per_run: int, clutter: bool) -> dic
     def lost(key, error) -> list[Attempt]:  # a run whose worker crashed on every try: recorded, the rest go on
         return [simulation_failure(key[1] - args.seed, 0, key[0], error)]
 
-    run_episodes(run, keys, workers=args.workers, ray_address=args.ray_address, progress=progress, lost=lost)
+    todo = [key for key in keys if key not in finished]
+    run_episodes(run, todo, workers=args.workers, ray_address=args.ray_address, progress=progress, lost=lost)
     bar.close()
     final = results(True)
     _write_json(out / "results.json", final)

@@ -64,3 +64,26 @@ def test_a_failed_simulation_ends_its_run_and_is_recorded_not_counted(tmp_path, 
     assert "non-finite value (test)" in attempts[1]["pick_status"]
     summary = results["summary"]["baseline"]
     assert summary["attempts"] == 1 and summary["simulation_failures"] == 1
+
+
+def test_resume_keeps_the_finished_runs_and_runs_only_the_new_ones(sequential, tmp_path, monkeypatch):
+    from drake_manip.scenarios import _protocol_cli
+
+    results, path = sequential
+    (tmp_path / "results.json").write_text(path.read_text())
+    seeds_run = []
+    real = _protocol_cli.run_one
+    monkeypatch.setattr(_protocol_cli, "run_one", lambda settings, key, **kw: seeds_run.append(key) or real(settings, key, **kw))
+    resumed = clutter.main([*SHORT[:-1], "2", "--resume", "--out", str(tmp_path)])
+    assert seeds_run == [("baseline", 1)]  # run 0 came from the file
+    assert resumed["runs_finished"] == 2 and {a["run"] for a in resumed["attempts"]} == {0, 1}
+    assert outcomes(resumed)[:len(results["attempts"])] == outcomes(results)
+
+
+def test_resume_refuses_results_of_other_settings_naming_them(sequential, tmp_path):
+    (tmp_path / "results.json").write_text(sequential[1].read_text())
+    with pytest.raises(SystemExit, match=r"objects_per_run 3 \(now 4\)"):
+        clutter.main(["--policy", "baseline", "--objects", "4", "--runs", "1", "--resume", "--out", str(tmp_path)])
+    (tmp_path / "results.json").write_text("{not json")
+    with pytest.raises(SystemExit, match="not a protocol results file"):
+        clutter.main([*SHORT, "--resume", "--out", str(tmp_path)])
