@@ -4,7 +4,8 @@
         --task clutter --runs 30 [--num-objects 30] [--case N] [--out results.json] [--card] \
         [--workers N] [--ray-address ADDR]
 Greedy policy (among the same action candidates as in training), the weights reloaded from the
-file at the start of every run; per case: completion rate, pick success and action efficiency
+file at the start of every run and, as in the public code's test mode, trained online during it
+on each step's own transition (no replay; --no-online-learning freezes them); per case: completion rate, pick success and action efficiency
 (drake_manip.evaluation.rl_metrics). Arrangements run all 11 cases unless --case is given; clutter
 tests on 30 objects by default (training used 10). Prints a table and writes JSON (--out, default
 beside the weights); --card appends the table to the weights' model card. Each run builds its own
@@ -60,6 +61,9 @@ def parse_args(argv=None) -> argparse.Namespace:
     p.add_argument("--device", default=None)
     p.add_argument("--out", type=Path, help="JSON results (default: <weights stem>_eval_<task>.json beside the weights)")
     p.add_argument("--card", action="store_true", help="append the results to the weights' model card")
+    p.add_argument("--no-online-learning", dest="online_learning", action="store_false",
+                   help="freeze the weights during each run (default: learn from every step, no replay, as the "
+                        "public code's test mode; the weights are reset at each run either way)")
     add_arguments(p)
     args = p.parse_args(argv)
     try:
@@ -77,7 +81,8 @@ def main(argv=None) -> dict:
     num_objects = args.num_objects or TEST_OBJECTS[args.task]
     settings = EvalSettings(weights=args.weights.resolve(), task=args.task, num_objects=num_objects,
                             object_set=args.object_set, goal_height=args.goal_height, max_actions=args.max_actions,
-                            seed=args.seed, threads=args.threads, device=args.device)
+                            seed=args.seed, threads=args.threads, device=args.device,
+                            online_learning=args.online_learning)
     keys = [(case, run) for case in cases for run in range(args.runs)]
 
     def progress(key, log) -> None:
@@ -103,6 +108,7 @@ def main(argv=None) -> dict:
     out = args.out or args.weights.with_name(f"{args.weights.stem}_eval_{args.task}.json")
     report = {"weights": str(args.weights), "task": args.task, "runs_per_case": args.runs,
               "num_objects": num_objects if args.task != "arrangements" else None, "seed": args.seed,
+              "online_learning": args.online_learning,
               "command": command, "results": results,
               "runs": [{"case": case, "run": run, **log.to_dict()} for (case, run), log in logs.items()]}
     out.write_text(json.dumps(json_ready(report), indent=2))

@@ -2,8 +2,9 @@
 
 A test run is a pure function of its settings and key (case, run): it builds its own env, loads
 the weights afresh (no learning carries over between runs) and acts greedily from the scene of
-`episode_seed(seed, run, EVAL_STREAM)`. So runs spread over processes or Ray workers give the
-sequential results, run for run.
+`episode_seed(seed, run, EVAL_STREAM)`, learning online from its own steps unless
+`online_learning` is off (REFERENCE §6: weights reset at each run; see `run_greedy_episode`).
+So runs spread over processes or Ray workers give the sequential results, run for run.
 """
 
 from __future__ import annotations
@@ -15,8 +16,9 @@ import torch
 
 from drake_manip.evaluation.rl_metrics import EpisodeLog
 from drake_manip.models.romannet import load_romannet
+from drake_manip.models.weights import read_safetensors
 from drake_manip.rl.agent import Agent
-from drake_manip.rl.training import EVAL_STREAM, episode_seed, make_env, run_greedy_episode
+from drake_manip.rl.training import REWARDS, EVAL_STREAM, episode_seed, make_env, reward_spread, run_greedy_episode
 
 
 @dc.dataclass(frozen=True)
@@ -33,6 +35,7 @@ class EvalSettings:
     seed: int
     threads: int = 1
     device: str | None = None
+    online_learning: bool = True
 
 
 def run_test(settings: EvalSettings, key: tuple[int | None, int]) -> EpisodeLog:
@@ -42,7 +45,18 @@ def run_test(settings: EvalSettings, key: tuple[int | None, int]) -> EpisodeLog:
     env = make_env(settings.task, num_objects=settings.num_objects, object_set=settings.object_set, case=case or 1,
                    goal_height=settings.goal_height, max_actions=settings.max_actions, object_seed=settings.seed)
     try:
-        agent = Agent(load_romannet(settings.weights, settings.device), settings.device)
-        return run_greedy_episode(env, agent, settings.task, episode_seed(settings.seed, run, EVAL_STREAM))
+        reward = training_reward(settings.weights)
+        agent = Agent(load_romannet(settings.weights, settings.device), settings.device, spread=reward_spread(reward))
+        return run_greedy_episode(env, agent, settings.task, episode_seed(settings.seed, run, EVAL_STREAM),
+                                  learn_reward=reward if settings.online_learning else None)
     finally:
         env.close()
+
+
+def training_reward(weights: Path) -> str:
+    """The reward the weights were trained with (their metadata; TPG when it does not say), which
+    online learning at test time keeps using."""
+    reward = read_safetensors(weights)[0].get("reward", "tpg")
+    if reward not in REWARDS:
+        raise ValueError(f"{weights}: metadata reward is {reward!r}, expected one of {', '.join(REWARDS)}")
+    return reward

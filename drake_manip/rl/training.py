@@ -196,20 +196,42 @@ def next_prev_q(agent: Agent, action: Action) -> np.ndarray | None:
     return action.q_map if agent.model.pac else None
 
 
-def run_greedy_episode(env: PrimitiveEnv, agent: Agent, task: str, seed: int) -> EpisodeLog:
+def step_transition(agent: Agent, obs: dict, prev_q: np.ndarray | None, action: Action, info: dict, reward: float,
+                    next_obs: dict, terminated: bool) -> Transition:
+    """The replay transition of one executed step: `info` is the step's, `prev_q` what PAC-RoManNet
+    was fed with `obs` (zeros at an episode's start)."""
+    if agent.model.pac and prev_q is None:
+        prev_q = np.zeros(obs["depth"].shape, np.float32)
+    return Transition(obs["color"], obs["depth"], action.primitive, action.row, action.col, info["theta"],
+                      reward, next_obs["color"], next_obs["depth"], bool(terminated), prev_q)
+
+
+def run_greedy_episode(env: PrimitiveEnv, agent: Agent, task: str, seed: int, *,
+                       learn_reward: str | None = None) -> EpisodeLog:
     """One test run: reset with `seed`, act greedily until the episode ends, log every step. A step
     whose simulation fails (e.g. a non-finite contact solve) ends the run as SIMULATION_FAILED:
-    not completed, and counted apart by `summarize`."""
+    not completed, and counted apart by `summarize`.
+
+    With `learn_reward` (one of REWARDS) the agent also learns online, as the public code's test
+    mode does: after every step one SGD step on that step's transition alone (no replay), so a pick
+    that failed on an unchanged scene is not repeated until the run gives up. The caller resets the
+    weights between runs."""
     obs, info = env.reset(seed=seed)
     log = EpisodeLog(episode_ideal(task, env, info))
+    buffer = RankBasedReplay(1, shape=env.obs_workspace.shape, with_prev_q=agent.model.pac) if learn_reward else None
+    rng = np.random.default_rng(seed)  # the one-transition buffer's draw
     prev_q, done = None, False
     while not done:
         try:
-            action, obs, terminated, truncated, info = act_and_step(env, agent, obs, info, prev_q)
+            action, next_obs, terminated, truncated, next_info = act_and_step(env, agent, obs, info, prev_q)
         except RuntimeError:
             log.done_reason = SIMULATION_FAILED
             break
-        prev_q = next_prev_q(agent, action)
+        if buffer is not None:
+            reward = step_reward(learn_reward, next_info, progress_reference(info))
+            buffer.add(step_transition(agent, obs, prev_q, action, next_info, reward, next_obs, terminated))
+            agent.learn(buffer.sample(1, rng))
+        prev_q, obs, info = next_prev_q(agent, action), next_obs, next_info
         log.record(info["primitive"], info["success"], info["done_reason"])
         done = terminated or truncated
     return log
@@ -227,7 +249,12 @@ def config_agent(config: TrainConfig, env: PrimitiveEnv, device: str | None = No
     (its weights come from torch's global RNG)."""
     model = RoManNet(config.channels, pac=config.network == "pac", blocks=config.blocks,
                      input_size=env.obs_workspace.shape[0])
-    return Agent(model, device, spread=GaussianSpread() if config.reward == "tpg" else None)
+    return Agent(model, device, spread=reward_spread(config.reward))
+
+
+def reward_spread(reward: str) -> GaussianSpread | None:
+    """The Q labels' spread for a reward kind: the TPG Gaussian, or None (the action pixel only)."""
+    return GaussianSpread() if reward == "tpg" else None
 
 
 def config_explorer(config: TrainConfig) -> LossAdjustedExploration | EpsilonGreedy:
@@ -299,10 +326,7 @@ class Actor:
             self.abandon()
             return SimFailure(self.episode_index, str(error))
         reward = step_reward(self.config.reward, info, self._progress)
-        if self.agent.model.pac and prev_q is None:
-            prev_q = np.zeros(obs["depth"].shape, np.float32)  # what the net saw: no previous action
-        transition = Transition(obs["color"], obs["depth"], action.primitive, action.row, action.col, info["theta"],
-                                reward, next_obs["color"], next_obs["depth"], bool(terminated), prev_q)
+        transition = step_transition(self.agent, obs, prev_q, action, info, reward, next_obs, terminated)
         self._episode.record(info["primitive"], info["success"], info["done_reason"])
         finished = self._episode if terminated or truncated else None
         if finished is not None:

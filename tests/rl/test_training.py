@@ -146,6 +146,23 @@ def test_a_greedy_test_run_whose_simulation_fails_ends_as_such(runs, monkeypatch
     assert summarize([log])["simulation_failures"] == 1
 
 
+def test_a_test_run_learns_online_from_each_step_alone_and_a_frozen_one_does_not(runs, monkeypatch):
+    from drake_manip.rl.training import run_greedy_episode
+
+    trainer = runs["trainer"]
+    for learn_reward in ("tpg", None):
+        agent = copy.deepcopy(trainer.agent)
+        before = {k: v.clone() for k, v in agent.model.state_dict().items()}
+        batches, learn = [], agent.learn
+        monkeypatch.setattr(agent, "learn", lambda batch: batches.append(len(batch.indices)) or learn(batch))
+        log = run_greedy_episode(trainer.env, agent, "clutter", seed=5, learn_reward=learn_reward)
+        changed = [k for k, v in agent.model.state_dict().items() if not torch.equal(before[k], v)]
+        if learn_reward:  # one SGD step per executed action, on that action's transition only
+            assert log.actions >= 1 and batches == [1] * log.actions and changed
+        else:
+            assert batches == [] and changed == []
+
+
 def test_a_checkpoint_refuses_a_different_config(runs):
     state = runs["trainer"].state_dict()
     state["config"] = {**state["config"], "reward": "base"}
