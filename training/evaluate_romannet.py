@@ -4,8 +4,8 @@
         --task clutter --runs 30 [--num-objects 30] [--case N] [--out results.json] [--card] \
         [--workers N] [--ray-address ADDR]
 Greedy policy (among the same action candidates as in training), the weights reloaded from the
-file at the start of every run and, as in the public code's test mode, trained online during it
-on each step's own transition (no replay; --no-online-learning freezes them); per case: completion rate, pick success and action efficiency
+file at the start of every run and frozen during it, or with --online-learning trained on each
+step's own transition as the public code's test mode does (no replay); per case: completion rate, pick success and action efficiency
 (drake_manip.evaluation.rl_metrics). Arrangements run all 11 cases unless --case is given; clutter
 tests on 30 objects by default (training used 10). Prints a table and writes JSON (--out, default
 beside the weights); --card appends the table to the weights' model card. Each run builds its own
@@ -61,9 +61,9 @@ def parse_args(argv=None) -> argparse.Namespace:
     p.add_argument("--device", default=None)
     p.add_argument("--out", type=Path, help="JSON results (default: <weights stem>_eval_<task>.json beside the weights)")
     p.add_argument("--card", action="store_true", help="append the results to the weights' model card")
-    p.add_argument("--no-online-learning", dest="online_learning", action="store_false",
-                   help="freeze the weights during each run (default: learn from every step, no replay, as the "
-                        "public code's test mode; the weights are reset at each run either way)")
+    p.add_argument("--online-learning", action="store_true",
+                   help="learn during each run from every step (one SGD step on it, no replay), as the public "
+                        "code's test mode; the weights are reset at each run either way (default: frozen)")
     add_arguments(p)
     args = p.parse_args(argv)
     try:

@@ -2,8 +2,9 @@
 
 A test run is a pure function of its settings and key (case, run): it builds its own env, loads
 the weights afresh (no learning carries over between runs) and acts greedily from the scene of
-`episode_seed(seed, run, EVAL_STREAM)`, learning online from its own steps unless
-`online_learning` is off (REFERENCE §6: weights reset at each run; see `run_greedy_episode`).
+`episode_seed(seed, run, EVAL_STREAM)`, with frozen weights or, with `online_learning`, learning
+from its own steps as the public code's test mode (see `run_greedy_episode`): on our 10-block
+test it lifted pick success, on the 30-block one it ended every run in failed attempts.
 So runs spread over processes or Ray workers give the sequential results, run for run.
 """
 
@@ -35,7 +36,7 @@ class EvalSettings:
     seed: int
     threads: int = 1
     device: str | None = None
-    online_learning: bool = True
+    online_learning: bool = False
 
 
 def run_test(settings: EvalSettings, key: tuple[int | None, int]) -> EpisodeLog:
