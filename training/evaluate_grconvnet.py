@@ -59,12 +59,15 @@ def main(argv=None) -> dict:
     p.add_argument("--out", type=Path, default=Path("out/eval_grconvnet"))
     p.add_argument("--batch-size", type=int, default=8)
     p.add_argument("--grid-rows", type=int, default=4)
+    p.add_argument("--average-half-turn", action="store_true",
+                   help="average the maps with those of the input turned 180 degrees (GraspDetector's option)")
     args = p.parse_args(argv)
     model = load_grconvnet(args.weights)
     crop = CropSpec(*json.loads(read_metadata(args.weights)["input_crop"]))
     dataset = GraspTrainingSet(JacquardDataset(args.data), crop, in_channels=model.in_channels)
-    metrics = evaluate(model, DataLoader(dataset, batch_size=args.batch_size, collate_fn=collate), "cpu")
-    metrics.update(weights=str(args.weights), data=str(args.data))
+    metrics = evaluate(model, DataLoader(dataset, batch_size=args.batch_size, collate_fn=collate), "cpu",
+                       average_half_turn=args.average_half_turn)
+    metrics.update(weights=str(args.weights), data=str(args.data), average_half_turn=args.average_half_turn)
     args.out.mkdir(parents=True, exist_ok=True)
     (args.out / "metrics.json").write_text(json.dumps(metrics, indent=2))
     save_grid(model, dataset, args.out / "grid.png", args.grid_rows)

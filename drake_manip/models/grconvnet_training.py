@@ -18,7 +18,7 @@ from torch.utils.data import Dataset
 from drake_manip.datasets.transforms import affine_warp, augment_matrix
 from drake_manip.grasp import IOU_THRESHOLDS, GraspRectangle, label_maps, rectangle_metric
 from drake_manip.models.grconvnet import INPUT_SIZE, encode_targets
-from drake_manip.models.inference import decode_maps, encode_input, inpaint_depth
+from drake_manip.models.inference import decode_maps, encode_input, half_turn_average, inpaint_depth
 
 LR_MIN = 1e-7
 
@@ -156,8 +156,10 @@ def best_rectangle(maps: np.ndarray, jaw_pixels: float | None = None) -> GraspRe
 
 
 @torch.no_grad()
-def evaluate(model, loader, device, jaw_pixels: float | None = None) -> dict:
-    """Rectangle-metric accuracy at each IoU threshold, over every image of `loader`."""
+def evaluate(model, loader, device, jaw_pixels: float | None = None, average_half_turn: bool = False) -> dict:
+    """Rectangle-metric accuracy at each IoU threshold, over every image of `loader`; with
+    `average_half_turn` the maps are averaged with those of the input turned 180° (as the
+    detector's option of that name; the loss stays that of the plain prediction)."""
     model.eval()
     correct = {t: 0 for t in IOU_THRESHOLDS}
     n, loss_sum = 0, 0.0
@@ -167,6 +169,8 @@ def evaluate(model, loader, device, jaw_pixels: float | None = None) -> dict:
         pred = model(x.to(device))
         loss_sum += float(compute_loss(pred, y.to(device).split(1, dim=1))[0]) * len(x)
         maps = torch.cat(pred, dim=1).cpu().numpy()
+        if average_half_turn:
+            maps = half_turn_average(maps, torch.cat(model(torch.flip(x.to(device), (2, 3))), dim=1).cpu().numpy())
         for m, truth in zip(maps, rects):
             n += 1
             if len(truth) == 0:

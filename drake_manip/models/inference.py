@@ -124,6 +124,14 @@ def decode_maps(maps: np.ndarray, width_scale: float = WIDTH_SCALE) -> tuple[np.
     return q, angle, width
 
 
+def half_turn_average(maps: np.ndarray, turned: np.ndarray) -> np.ndarray:
+    """Raw maps (…×4×H×W) averaged with those predicted for the input turned 180° (``turned``, mapped
+    back here). A grasp and its half turn are the same grasp (Θ is defined modulo π), so Q, cos 2Θ,
+    sin 2Θ and W compare cell for cell; the average cancels a network's one-sided bias, as a long
+    box's grasp drifting towards one end (results/diagnostics/box_q_profile.py)."""
+    return 0.5 * (maps + turned[..., ::-1, ::-1])
+
+
 def _resize(image: np.ndarray, size: int) -> np.ndarray:
     """Square image resized to size × size (area averaging when shrinking); unchanged if already so."""
     if image.shape[0] == size:
@@ -199,7 +207,9 @@ class GraspDetector:
     mode. ``width_scale`` must be the value the training labels used (see ``label_maps``).
     ``optimize`` is a backend of :func:`~drake_manip.models.optimize.optimize_for_inference` (True
     means "auto", False "eager"); it is built on the first prediction and again whenever the
-    model's weights have changed since, e.g. by further training.
+    model's weights have changed since, e.g. by further training. ``average_half_turn`` runs the
+    network on the crop and on the crop turned 180° and averages the maps (:func:`half_turn_average`),
+    at twice the inference time.
     """
 
     def __init__(
@@ -209,12 +219,14 @@ class GraspDetector:
         width_scale: float = WIDTH_SCALE,
         max_invalid_fraction: float = 0.5,
         optimize: bool | str = "auto",
+        average_half_turn: bool = False,
     ):
         _channels(model.in_channels)
         self.device = torch.device(device or ("cuda" if torch.cuda.is_available() else "cpu"))
         self.model = model.to(self.device).eval()
         self.width_scale = width_scale
         self.max_invalid_fraction = max_invalid_fraction
+        self.average_half_turn = average_half_turn
         self.backend = {True: "auto", False: "eager"}.get(optimize, optimize)
         if self.backend not in BACKENDS:
             raise ValueError(f"unknown optimize {optimize!r}; choose True, False or one of {', '.join(BACKENDS)}")
@@ -265,7 +277,11 @@ class GraspDetector:
     def predict(self, rgb: np.ndarray | None, depth: np.ndarray | None, crop: Crop = None) -> GraspPrediction:
         """Run the network and post-process its maps (Gaussian smoothing, angle decoding)."""
         x, window, depth_crop = self._prepare(rgb, depth, crop)
-        maps = torch.cat(self._optimized()(x), dim=1)[0].float().cpu().numpy()
+        network = self._optimized()
+        maps = torch.cat(network(x), dim=1)[0].float().cpu().numpy()
+        if self.average_half_turn:
+            turned = torch.cat(network(torch.flip(x, (2, 3))), dim=1)[0].float().cpu().numpy()
+            maps = half_turn_average(maps, turned)
         q, angle, width = decode_maps(maps, self.width_scale)
         return GraspPrediction(q=q, angle=angle, width=width, depth=depth_crop, crop=window)
 

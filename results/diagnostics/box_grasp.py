@@ -4,7 +4,7 @@ For a household box at a known pose (objects seed 214: 13.1 x 4.8 x 4.5 cm, B's 
 length) and several yaws and positions, prints the best grasp's distance from the box centre and
 the angle between its grasp axis and the box's long axis (90 degrees = across the short side).
 
-    python results/diagnostics/box_grasp.py [--weights FILE] [--seed 214]
+    python results/diagnostics/box_grasp.py [--weights FILE] [--seed 214] [--average-half-turn]
 """
 
 from __future__ import annotations
@@ -30,18 +30,20 @@ def main() -> None:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--weights", default=str(DEFAULT_WEIGHTS))
     p.add_argument("--seed", type=int, default=214, help="household objects seed that draws one box")
+    p.add_argument("--average-half-turn", action="store_true", help="GraspDetector's option of that name")
     args = p.parse_args()
     scenario = load_scenario("grasping_cell")
     scenario.objects.set, scenario.objects.count, scenario.objects.seed = "household", 1, args.seed
     scenario.objects.drop_box = False
-    station = build_station(scenario, with_planner=True, grasp_detector=GraspDetector(load_grconvnet(args.weights)))
+    station = build_station(scenario, with_planner=True, grasp_detector=GraspDetector(load_grconvnet(args.weights), average_half_turn=args.average_half_turn))
     (spec,) = station.objects
     if spec.kind != "box":
         raise SystemExit(f"seed {args.seed} draws a {spec.kind}, not a box")
     context = station.diagram.CreateDefaultContext()
     station.set_default_commands(context)  # the arm at home, out of view
     plant_context = station.plant.GetMyMutableContextFromRoot(context)
-    print(f"weights {args.weights}; box seed {args.seed}, half height {spec.half_height - 0.001:.4f} m")
+    print(f"weights {args.weights}{' averaged over a half turn' if args.average_half_turn else ''}; "
+          f"box seed {args.seed}, half height {spec.half_height - 0.001:.4f} m")
     print("| yaw (deg) | p_WB xy (m) | centre error (cm; along and across the length) | axis to long side (deg) | width (cm) | Q |")
     print("|---|---|---|---|---|---|")
     for yaw_deg in (0, 30, 60, 90, 135):

@@ -204,3 +204,22 @@ def test_overfit_one_sample_finds_the_grasp():
     assert angle_difference(g.angle, truth.angle) < np.deg2rad(10)
     assert g.width == pytest.approx(truth.width, rel=0.3)
     assert g.depth == pytest.approx(0.65) and g.quality > 0.7
+
+
+def test_half_turn_averaging_makes_the_maps_turn_with_the_scene():
+    """With average_half_turn the maps of a scene turned 180° are the maps of the scene turned 180°
+    (a grasp and its half turn are one grasp), which a plain network does not guarantee."""
+    torch.manual_seed(0)
+    model = GRConvNet(channels=4)
+    rgb, depth, _ = scene()
+    crop = (16, 96, 448)  # turning the image turns this crop onto (H - 16 - 448, W - 96 - 448, 448)
+    turned_crop = (H - crop[0] - crop[2], W - crop[1] - crop[2], crop[2])
+    turned_rgb, turned_depth = np.ascontiguousarray(rgb[::-1, ::-1]), np.ascontiguousarray(depth[::-1, ::-1])
+    for average in (True, False):
+        detector = GraspDetector(model, device="cpu", optimize=False, average_half_turn=average)
+        a = detector.predict(rgb, depth, crop)
+        b = detector.predict(turned_rgb, turned_depth, turned_crop)
+        same = np.allclose(a.q, b.q[::-1, ::-1], atol=1e-5) and np.allclose(a.width, b.width[::-1, ::-1], atol=1e-4)
+        assert same == average
+        if average:  # Θ is defined modulo π, so a half turn leaves it as it is
+            assert np.max(angle_difference(a.angle, b.angle[::-1, ::-1])) < 1e-3
