@@ -36,6 +36,8 @@ def parser(description: str, *, objects: int, runs: int) -> argparse.ArgumentPar
     p.add_argument("--policy", choices=(*POLICIES, "both"), default="grconvnet",
                    help="grasp policy; 'both' runs GR-ConvNet and the baseline on the same seeds")
     p.add_argument("--weights", type=Path, default=DEFAULT_WEIGHTS, help="GR-ConvNet safetensors file")
+    p.add_argument("--average-half-turn", action="store_true",
+                   help="average GR-ConvNet's maps with those of the image turned 180 degrees (twice the inference)")
     p.add_argument("--calibration", type=Path, default=None,
                    help="camera pose fitted by scenarios.calibration (default: the true pose)")
     p.add_argument("--max-failures", type=int, default=10, help="failed attempts in a row that end a run")
@@ -64,6 +66,7 @@ class RunSettings:
     weights: Path
     X_WC: object | None  # calibrated camera pose (RigidTransform); None keeps the true pose
     images: Path | None  # folder for annotated frames; None saves none
+    average_half_turn: bool = False  # GraspDetector's option: maps averaged with the input turned 180°
 
 
 def run_one(settings: RunSettings, key: tuple[str, int], meshcat=None, record_to: Path | None = None
@@ -76,7 +79,8 @@ def run_one(settings: RunSettings, key: tuple[str, int], meshcat=None, record_to
     policy, seed = key
     run = seed - settings.base_seed
     station = build_station(_scenario(settings, seed), with_planner=True, meshcat=meshcat,
-                            grasp_detector=_detector(settings.weights) if policy == "grconvnet" else None)
+                            grasp_detector=(_detector(settings.weights, settings.average_half_turn)
+                                            if policy == "grconvnet" else None))
     if settings.X_WC is not None:
         station.X_WC = settings.X_WC
     simulator = station.create_simulator()
@@ -121,12 +125,12 @@ def _scenario(settings: RunSettings, seed: int):
 
 
 @functools.cache
-def _detector(path: Path):
+def _detector(path: Path, average_half_turn: bool = False):
     """The GR-ConvNet detector, loaded once per process and shared by its runs."""
     from drake_manip.models.inference import GraspDetector
     from drake_manip.models.weights import load_grconvnet
 
-    return GraspDetector(load_grconvnet(path))
+    return GraspDetector(load_grconvnet(path), average_half_turn=average_half_turn)
 
 
 def _save_frame(station, context, attempt, out: Path) -> None:
@@ -166,6 +170,7 @@ def _settings(args, objects_per_run: int, clutter: bool, out: Path) -> RunSettin
         X_WC = load_calibrated_pose(args.calibration)
     return RunSettings(arm=args.arm, object_set=args.object_set, objects=objects_per_run, clutter=clutter,
                        base_seed=args.seed, max_failures=args.max_failures, weights=args.weights.resolve(),
+                       average_half_turn=args.average_half_turn,
                        X_WC=X_WC, images=out.resolve() if args.save_images else None)
 
 
@@ -184,7 +189,7 @@ def outcomes(results: dict) -> list[dict]:
 
 #: Settings a results.json must share with this invocation for its runs to be resumed.
 RESUME_KEYS = ("protocol", "objects_per_run", "seed", "arm", "object_set", "max_failures", "weights",
-               "weights_sha256", "calibration")
+               "weights_sha256", "average_half_turn", "calibration")
 
 
 def resumable_runs(path: Path, header: dict, keys: list[tuple[str, int]]) -> dict[tuple[str, int], list[Attempt]]:
@@ -227,6 +232,7 @@ def run_protocol(args, *, name: str, objects_per_run: int, clutter: bool) -> dic
               "seed": args.seed, "arm": args.arm, "object_set": args.object_set, "max_failures": args.max_failures,
               "weights": str(args.weights) if "grconvnet" in policies else None,
               "weights_sha256": _sha256(args.weights) if "grconvnet" in policies else None,
+              "average_half_turn": args.average_half_turn if "grconvnet" in policies else None,
               "calibration": str(args.calibration) if args.calibration is not None else None,
               "workers": args.workers, "ray_address": args.ray_address}
     started, finished = time.perf_counter(), {}
