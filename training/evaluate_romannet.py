@@ -5,8 +5,8 @@
         [--workers N] [--ray-address ADDR]
 Greedy policy (among the same action candidates as in training), the weights reloaded from the
 file at the start of every run and frozen during it, or with --online-learning trained on each
-step's own transition as the public code's test mode does (no replay); per case: completion rate, pick success and action efficiency
-(drake_manip.evaluation.rl_metrics). Arrangements run all 11 cases unless --case is given; clutter
+step's own transition as the public code's test mode does (no replay); per case: completion rate,
+pick success and action efficiency (drake_manip.evaluation.rl_metrics). Arrangements run all 11 cases unless --case is given; clutter
 tests on 30 objects by default (training used 10). Prints a table and writes JSON (--out, default
 beside the weights); --card appends the table to the weights' model card. Each run builds its own
 env from its seed (drake_manip.rl.evaluation), so --workers / --ray-address (as for the grasping

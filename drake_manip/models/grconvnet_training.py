@@ -170,7 +170,7 @@ def evaluate(model, loader, device, jaw_pixels: float | None = None, average_hal
         loss_sum += float(compute_loss(pred, y.to(device).split(1, dim=1))[0]) * len(x)
         maps = torch.cat(pred, dim=1).cpu().numpy()
         if average_half_turn:
-            maps = half_turn_average(maps, torch.cat(model(torch.flip(x.to(device), (2, 3))), dim=1).cpu().numpy())
+            maps = half_turn_average(model, x.to(device), maps)
         for m, truth in zip(maps, rects):
             n += 1
             if len(truth) == 0:

@@ -124,11 +124,12 @@ def decode_maps(maps: np.ndarray, width_scale: float = WIDTH_SCALE) -> tuple[np.
     return q, angle, width
 
 
-def half_turn_average(maps: np.ndarray, turned: np.ndarray) -> np.ndarray:
-    """Raw maps (…×4×H×W) averaged with those predicted for the input turned 180° (``turned``, mapped
-    back here). A grasp and its half turn are the same grasp (Θ is defined modulo π), so Q, cos 2Θ,
+def half_turn_average(network, x: torch.Tensor, maps: np.ndarray) -> np.ndarray:
+    """``maps`` (B×4×H×W, ``network``'s raw maps of ``x``) averaged with its maps of ``x`` turned 180°,
+    mapped back. A grasp and its half turn are the same grasp (Θ is defined modulo π), so Q, cos 2Θ,
     sin 2Θ and W compare cell for cell; the average cancels a network's one-sided bias, as a long
     box's grasp drifting towards one end (results/diagnostics/box_q_profile.py)."""
+    turned = torch.cat(network(torch.flip(x, (2, 3))), dim=1).float().cpu().numpy()
     return 0.5 * (maps + turned[..., ::-1, ::-1])
 
 
@@ -278,11 +279,10 @@ class GraspDetector:
         """Run the network and post-process its maps (Gaussian smoothing, angle decoding)."""
         x, window, depth_crop = self._prepare(rgb, depth, crop)
         network = self._optimized()
-        maps = torch.cat(network(x), dim=1)[0].float().cpu().numpy()
+        maps = torch.cat(network(x), dim=1).float().cpu().numpy()
         if self.average_half_turn:
-            turned = torch.cat(network(torch.flip(x, (2, 3))), dim=1)[0].float().cpu().numpy()
-            maps = half_turn_average(maps, turned)
-        q, angle, width = decode_maps(maps, self.width_scale)
+            maps = half_turn_average(network, x, maps)
+        q, angle, width = decode_maps(maps[0], self.width_scale)
         return GraspPrediction(q=q, angle=angle, width=width, depth=depth_crop, crop=window)
 
     def best_grasp(self, rgb: np.ndarray | None, depth: np.ndarray | None, crop: Crop = None) -> ImageGrasp:
