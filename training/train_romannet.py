@@ -2,7 +2,8 @@
 
     python training/train_romannet.py --task clutter --iterations 300 --out runs/romannet_clutter \
         [--resume] [--reward base|tp|tpg] [--exploration egreedy|lae] [--network romannet|pac] \
-        [--seed 0] [--num-objects 10] [--checkpoint-every 25] [--actors N [--ray-address ADDR]]
+        [--seed 0] [--num-objects 10] [--angle-exploration 0.25] [--checkpoint-every 25] \
+        [--actors N [--ray-address ADDR]]
 Writes to --out: checkpoint.safetensors + replay-NNNNNN.npz (every --checkpoint-every iterations
 and at the end, atomically), romannet.safetensors with its model card romannet.md,
 learning_curve.csv/.png and TensorBoard events (tensorboard/). `--resume` continues a killed run
@@ -37,7 +38,7 @@ from drake_manip.checkpoint import load_checkpoint  # noqa: E402
 from drake_manip.parallel import RAY_HINT  # noqa: E402
 from drake_manip.rl.actors import SYNC_EVERY, ActorPool  # noqa: E402
 from drake_manip.rl.training import (  # noqa: E402
-    CHECKPOINT, EXPLORATIONS, NETWORKS, REWARDS, TASKS, TrainConfig, Trainer,
+    CHECKPOINT, EXPLORATIONS, NETWORKS, REWARDS, TASKS, TrainConfig, Trainer, stored_config,
 )
 
 #: Flags that set TrainConfig fields (same names); given with --resume they must match the stored run.
@@ -77,6 +78,9 @@ def parse_args(argv=None) -> argparse.Namespace:
     p.add_argument("--batch-size", type=int)
     p.add_argument("--replay-capacity", type=int)
     p.add_argument("--curve-window", type=int, help="iterations of the rolling learning-curve means")
+    p.add_argument("--angle-exploration", type=float,
+                   help=f"probability of a uniformly drawn angle on a greedy action (default "
+                        f"{TrainConfig.angle_exploration}; runs saved before it existed used 0)")
     args = p.parse_args(argv)
     if args.actors is None and args.ray_address is not None:
         p.error("--ray-address needs --actors")
@@ -96,7 +100,7 @@ def make_trainer(args: argparse.Namespace) -> Trainer:
     kwargs = {"device": args.device, "threads": args.threads}
     has_checkpoint = (args.out / CHECKPOINT).exists()
     if args.resume and has_checkpoint:
-        stored = load_checkpoint(args.out / CHECKPOINT)["config"]
+        stored = dc.asdict(stored_config(load_checkpoint(args.out / CHECKPOINT)["config"]))
         conflicts = {k: (v, stored[k]) for k, v in given.items() if stored[k] != v}
         if conflicts:
             sys.exit(f"--resume: flags differ from the stored run (given, stored): {conflicts}")

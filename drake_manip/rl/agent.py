@@ -56,7 +56,8 @@ class Explorer(Protocol):
 @dataclass(frozen=True)
 class Action:
     """A chosen action: primitive, heightmap pixel, angle θ, the net's Q there, whether it was an
-    exploration draw, and the executed net's Q map (H×W float32: PAC-RoManNet's next ``prev_q``)."""
+    exploration draw (``angle_explored``: the greedy pixel with a drawn θ), and the executed net's
+    Q map (H×W float32: PAC-RoManNet's next ``prev_q``)."""
 
     primitive: str
     row: int
@@ -65,6 +66,7 @@ class Action:
     q: float
     explored: bool
     q_map: np.ndarray
+    angle_explored: bool = False
 
 
 class LearnStep(NamedTuple):
@@ -86,6 +88,12 @@ def eta(reward: torch.Tensor, done: torch.Tensor) -> torch.Tensor:
 def compute_target(reward: torch.Tensor, next_max_q: torch.Tensor, done: torch.Tensor, gamma: float = GAMMA) -> torch.Tensor:
     """``E = r + η·γ·Q̂(s_t+1)``."""
     return reward + eta(reward, done).to(reward.dtype) * gamma * next_max_q
+
+
+def _draw_angle(primitive: str, rng: np.random.Generator) -> float:
+    """θ uniform over the primitive's distinct angles (pick and place repeat every π)."""
+    half_range = math.pi / ANGLE_MULTIPLE[primitive]
+    return float(rng.uniform(-half_range, half_range))
 
 
 class Agent:
@@ -116,34 +124,41 @@ class Agent:
         return obs, prev
 
     def act(self, obs: tuple[np.ndarray, np.ndarray], prev_q: np.ndarray | None = None, explorer: Explorer | None = None,
-            rng: np.random.Generator | None = None, mask=None) -> Action:
+            rng: np.random.Generator | None = None, mask=None, angle_rate: float = 0.0) -> Action:
         """Choose an action for ``obs`` = (color H×W×3 uint8, depth H×W metres).
 
         ``prev_q`` is the previous :attr:`Action.q_map` (PAC-RoManNet only; None at an episode's
         start). If ``explorer.explore(rng)`` says so, the primitive and pixel are drawn uniformly
         among those ``mask`` allows (see :func:`~drake_manip.models.romannet.stack_mask`) and θ
-        uniformly over the primitive's distinct angles; otherwise the action is the masked argmax.
+        uniformly over the primitive's distinct angles; otherwise the action is the masked argmax,
+        whose θ is replaced by a uniform draw with probability ``angle_rate`` (one more draw from
+        ``rng`` when ``angle_rate`` > 0). The angle head learns only from rewarded angles, so
+        without these draws it keeps whatever angle first succeeded.
         """
         x, prev = self._inputs(*obs, prev_q)
         self.model.eval()
         with torch.no_grad():
             outputs = self.model(x, prev)
-        if explorer is not None and rng is None:
-            raise ValueError("an explorer needs rng, a numpy Generator, for its draws")
+        if (explorer is not None or angle_rate > 0) and rng is None:
+            raise ValueError("an explorer or angle_rate needs rng, a numpy Generator, for its draws")
+        if not 0 <= angle_rate <= 1:
+            raise ValueError(f"angle_rate must be in [0, 1], got {angle_rate}")
         explored = explorer is not None and explorer.explore(rng)
+        angle_explored = False
         if explored:
             candidates = np.flatnonzero(stack_mask(mask, tuple(x.shape[-2:])).numpy())
             if candidates.size == 0:
                 raise ValueError("mask excludes every action")
             p, row, col = np.unravel_index(candidates[rng.integers(candidates.size)], (len(PRIMITIVES), *x.shape[-2:]))
             primitive = PRIMITIVES[p]
-            half_range = math.pi / ANGLE_MULTIPLE[primitive]
-            theta = float(rng.uniform(-half_range, half_range))
+            theta = _draw_angle(primitive, rng)
             q = float(outputs[primitive].q[0, 0, row, col])
         else:
             primitive, row, col, theta, q = best_action(outputs, mask)
+            if angle_rate > 0 and rng.random() < angle_rate:
+                theta, angle_explored = _draw_angle(primitive, rng), True
         q_map = outputs[primitive].q[0, 0].cpu().numpy()
-        return Action(primitive, int(row), int(col), theta, q, explored, q_map)
+        return Action(primitive, int(row), int(col), theta, q, explored, q_map, angle_explored)
 
     def _label_weights(self, batch: Batch) -> torch.Tensor:
         """B×H×W weights of the Q label around each action pixel: G(p − a), or a one-hot pixel."""

@@ -13,7 +13,10 @@ Actions are chosen among candidates (:func:`candidate_mask`), greedy and explore
 an object, only a place; otherwise a pick on an occupied heightmap cell or a push starting on free
 table 2–6 cm from an object (the push starts at the cell's surface and sweeps 10 cm, so it can
 only move something it starts beside). The net's θ becomes the env's angle bin with
-:func:`angle_bin`; the executed (binned) θ is what is stored and learnt.
+:func:`angle_bin`; the executed (binned) θ is what is stored and learnt. Besides the explorer's
+draws, a greedy action's θ is drawn uniformly with probability ``angle_exploration``: the angle
+head learns only from rewarded angles, and without these draws (and LAE's rate near 2 %) a
+clutter run picked every object at one angle.
 
 Rewards (``reward``): ``base`` R = X; ``tp`` R_tp = W(Φ)·X·P; ``tpg`` R_tp spread over the Q label
 by the TPG kernel (``tp`` and ``base`` label the action pixel alone). P before an action is the
@@ -85,7 +88,8 @@ class TrainConfig:
     """What defines a training run (stored in its checkpoint; a resumed run keeps it).
 
     ``num_objects`` is the clutter objects / stacking cubes / suction items (arrangements: set by
-    ``case``); ``object_set`` None keeps the env's default; ``max_actions`` None the env's cap.
+    ``case``); ``object_set`` None keeps the env's default; ``max_actions`` None the env's cap;
+    ``angle_exploration`` the probability of a drawn θ on a greedy action (module docstring).
     """
 
     task: str = "clutter"
@@ -103,6 +107,7 @@ class TrainConfig:
     batch_size: int = 4
     replay_capacity: int = 2500
     curve_window: int = 50
+    angle_exploration: float = 0.25
 
     def __post_init__(self) -> None:
         for name, allowed in (("task", TASKS), ("reward", REWARDS), ("exploration", EXPLORATIONS), ("network", NETWORKS)):
@@ -110,6 +115,17 @@ class TrainConfig:
                 raise ValueError(f"{name} must be one of {allowed}, got {getattr(self, name)!r}")
         if min(self.batch_size, self.replay_capacity, self.curve_window, self.num_objects) < 1:
             raise ValueError("batch_size, replay_capacity, curve_window and num_objects must be positive")
+        if not 0 <= self.angle_exploration <= 1:
+            raise ValueError(f"angle_exploration must be in [0, 1], got {self.angle_exploration}")
+
+
+#: Values of TrainConfig fields added after runs were saved without them: what those runs used.
+LEGACY_CONFIG = {"angle_exploration": 0.0}
+
+
+def stored_config(config: Mapping[str, object]) -> TrainConfig:
+    """The TrainConfig of a checkpoint's ``config``, with :data:`LEGACY_CONFIG` for fields it predates."""
+    return TrainConfig(**{**LEGACY_CONFIG, **config})
 
 
 def make_env(task: str, *, num_objects: int = 10, object_set: str | None = None, case: int = 1,
@@ -178,13 +194,14 @@ def progress_reference(info: dict) -> float:
 
 
 def act_and_step(env: PrimitiveEnv, agent: Agent, obs: dict, info: dict, prev_q: np.ndarray | None = None,
-                 explorer=None, rng: np.random.Generator | None = None):
-    """Choose an action among the candidates of (`obs`, `info`) and execute it in `env`.
+                 explorer=None, rng: np.random.Generator | None = None, angle_rate: float = 0.0):
+    """Choose an action among the candidates of (`obs`, `info`) and execute it in `env`
+    (`explorer`, `rng` and `angle_rate` as for :meth:`Agent.act`).
 
     Returns (the agent's :class:`Action`, next observation, terminated, truncated, next info).
     """
     mask = candidate_mask(obs["depth"], bool(info["objects_held"]), env.obs_workspace.resolution)
-    action = agent.act((obs["color"], obs["depth"]), prev_q, explorer, rng, mask)
+    action = agent.act((obs["color"], obs["depth"]), prev_q, explorer, rng, mask, angle_rate)
     env_action = [PRIMITIVES.index(action.primitive), action.row, action.col,
                   angle_bin(action.primitive, action.theta, env.n_angles)]
     next_obs, _, terminated, truncated, next_info = env.step(env_action)
@@ -321,7 +338,7 @@ class Actor:
         rate = self.explorer.rate
         try:
             action, next_obs, terminated, truncated, info = act_and_step(
-                self.env, self.agent, obs, self._info, prev_q, self.explorer, self.rng)
+                self.env, self.agent, obs, self._info, prev_q, self.explorer, self.rng, self.config.angle_exploration)
         except RuntimeError as error:
             self.abandon()
             return SimFailure(self.episode_index, str(error))
@@ -563,7 +580,7 @@ class Trainer:
 
     def load_state_dict(self, state: dict) -> None:
         """Restore a :meth:`state_dict`; the next :meth:`step` starts a new episode."""
-        if TrainConfig(**state["config"]) != self.config:
+        if stored_config(state["config"]) != self.config:
             raise ValueError(f"checkpoint is of a run with config {state['config']}, this one is {dc.asdict(self.config)}")
         self.iteration, self.episodes_started = int(state["iteration"]), int(state["episodes_started"])
         self.agent.load_state_dict(state["agent"])
@@ -638,7 +655,7 @@ class Trainer:
         """A trainer restored from the checkpoint in `out` (keyword arguments as for the constructor)."""
         out = Path(out)
         state = load_checkpoint(out / CHECKPOINT)
-        trainer = cls(TrainConfig(**state["config"]), out, **kwargs)
+        trainer = cls(stored_config(state["config"]), out, **kwargs)
         trainer.load_state_dict(state)
         trainer.replay = RankBasedReplay.load(out / state["replay_file"])
         return trainer

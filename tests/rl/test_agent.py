@@ -130,6 +130,24 @@ def test_act_explores_uniformly_within_the_mask_and_is_reproducible():
     assert greedy.q == pytest.approx(greedy.q_map[2:4, 5:7].max())
 
 
+def test_angle_draws_keep_the_greedy_pixel_and_draw_only_theta():
+    agent = _agent()
+    mask = {"pick": np.zeros((S, S), bool)}
+    mask["pick"][2:4, 5:7] = True
+    greedy = agent.act(_scene(), mask=mask)
+    drawn = [agent.act(_scene(), None, None, np.random.default_rng(s), mask, angle_rate=1.0) for s in range(20)]
+    assert all(a.angle_explored and not a.explored for a in drawn)
+    assert all((a.primitive, a.row, a.col, a.q) == (greedy.primitive, greedy.row, greedy.col, greedy.q) for a in drawn)
+    thetas = np.array([a.theta for a in drawn])
+    assert np.all(np.abs(thetas) <= math.pi / 2) and np.ptp(thetas) > 1.5  # spread over pick's half turn
+    kept = agent.act(_scene(), None, None, np.random.default_rng(0), mask, angle_rate=0.0)
+    assert not kept.angle_explored and kept.theta == greedy.theta
+    with pytest.raises(ValueError, match="angle_rate must be in"):
+        agent.act(_scene(), None, None, np.random.default_rng(0), mask, angle_rate=1.5)
+    with pytest.raises(ValueError, match="needs rng"):
+        agent.act(_scene(), mask=mask, angle_rate=0.5)
+
+
 @pytest.mark.parametrize("spread", ["tpg", "baseline"])
 def test_learning_raises_q_where_picking_succeeds(spread):
     """Picking at the block's centre always pays 1, anywhere else 0: a few hundred steps make the

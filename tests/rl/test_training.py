@@ -16,7 +16,7 @@ from drake_manip.checkpoint import load_checkpoint
 from drake_manip.models.romannet import PRIMITIVES, load_romannet
 from drake_manip.rl.training import (
     CHECKPOINT, CURVE_CSV, CURVE_PNG, WEIGHTS, TrainConfig, Trainer, angle_bin, candidate_mask, card_path,
-    episode_seed, progress_reference, step_reward,
+    episode_seed, progress_reference, step_reward, stored_config,
 )
 
 TINY = TrainConfig(num_objects=2, object_set="cubes", channels=8, blocks=1, batch_size=2, replay_capacity=64,
@@ -49,7 +49,8 @@ def _decide(agent, explorer, rng, probe, env):
     """The action a learner chooses on `probe`, drawing from copies of its explorer and RNG."""
     obs, info = probe
     mask = candidate_mask(obs["depth"], bool(info["objects_held"]), env.obs_workspace.resolution)
-    return agent.act((obs["color"], obs["depth"]), None, copy.deepcopy(explorer), copy.deepcopy(rng), mask)
+    return agent.act((obs["color"], obs["depth"]), None, copy.deepcopy(explorer), copy.deepcopy(rng), mask,
+                     TINY.angle_exploration)
 
 
 def _assert_same(a, b, path="state"):
@@ -168,6 +169,15 @@ def test_a_checkpoint_refuses_a_different_config(runs):
     state["config"] = {**state["config"], "reward": "base"}
     with pytest.raises(ValueError, match="config"):
         runs["resumed"].load_state_dict(state)
+
+
+def test_a_checkpoint_saved_before_a_config_field_existed_resumes_with_what_it_ran_with(runs):
+    config = runs["trainer"].state_dict()["config"]
+    assert config["angle_exploration"] == TINY.angle_exploration > 0
+    del config["angle_exploration"]  # as the runs saved before angle exploration
+    assert stored_config(config) == TrainConfig(**{**config, "angle_exploration": 0.0})
+    with pytest.raises(ValueError, match="angle_exploration must be in"):
+        TrainConfig(angle_exploration=-0.1)
 
 
 @pytest.mark.parametrize("primitive, theta, expected", [
