@@ -22,9 +22,8 @@ from _report import write_report  # noqa: E402
 
 from drake_manip.evaluation.grasping import POLICIES, attempt_pick_and_place, objects_on_table  # noqa: E402
 from drake_manip.scenario import load_scenario  # noqa: E402
+from drake_manip.scenarios._protocol_cli import DEFAULT_AVERAGE_HALF_TURN, DEFAULT_WEIGHTS  # noqa: E402
 from drake_manip.station import build_station  # noqa: E402
-
-DEFAULT_WEIGHTS = Path(__file__).resolve().parents[1] / "drake_manip/models/pretrained/grconvnet_v2_rgbd_drake.safetensors"
 
 
 def measure(policy: str, attempts: int, seed: int, weights: Path) -> dict:
@@ -33,7 +32,7 @@ def measure(policy: str, attempts: int, seed: int, weights: Path) -> dict:
         from drake_manip.models.inference import GraspDetector
         from drake_manip.models.weights import load_grconvnet
 
-        detector = GraspDetector(load_grconvnet(weights))
+        detector = GraspDetector(load_grconvnet(weights), average_half_turn=DEFAULT_AVERAGE_HALF_TURN)
     scenario = load_scenario("grasping_cell")
     scenario.objects.count, scenario.objects.seed = 10, seed
     station = build_station(scenario, with_planner=True, grasp_detector=detector)

@@ -23,6 +23,8 @@ from drake_manip.parallel import add_arguments, check_backend, run_episodes
 from drake_manip.scenario import load_scenario
 
 DEFAULT_WEIGHTS = Path(__file__).resolve().parents[1] / "models" / "pretrained" / "grconvnet_v2_rgbd_drake.safetensors"
+#: The shipped weights were chosen and measured with half-turn averaging (their model card).
+DEFAULT_AVERAGE_HALF_TURN = True
 
 
 def parser(description: str, *, objects: int, runs: int) -> argparse.ArgumentParser:
@@ -36,8 +38,9 @@ def parser(description: str, *, objects: int, runs: int) -> argparse.ArgumentPar
     p.add_argument("--policy", choices=(*POLICIES, "both"), default="grconvnet",
                    help="grasp policy; 'both' runs GR-ConvNet and the baseline on the same seeds")
     p.add_argument("--weights", type=Path, default=DEFAULT_WEIGHTS, help="GR-ConvNet safetensors file")
-    p.add_argument("--average-half-turn", action="store_true",
-                   help="average GR-ConvNet's maps with those of the image turned 180 degrees (twice the inference)")
+    p.add_argument("--average-half-turn", action=argparse.BooleanOptionalAction, default=DEFAULT_AVERAGE_HALF_TURN,
+                   help="average GR-ConvNet's maps with those of the image turned 180 degrees (twice the "
+                        "inference; default on, as the shipped weights were measured)")
     p.add_argument("--calibration", type=Path, default=None,
                    help="camera pose fitted by scenarios.calibration (default: the true pose)")
     p.add_argument("--max-failures", type=int, default=10, help="failed attempts in a row that end a run")
@@ -66,7 +69,7 @@ class RunSettings:
     weights: Path
     X_WC: object | None  # calibrated camera pose (RigidTransform); None keeps the true pose
     images: Path | None  # folder for annotated frames; None saves none
-    average_half_turn: bool = False  # GraspDetector's option: maps averaged with the input turned 180°
+    average_half_turn: bool = DEFAULT_AVERAGE_HALF_TURN  # GraspDetector's option: maps averaged with the input turned 180°
 
 
 def run_one(settings: RunSettings, key: tuple[str, int], meshcat=None, record_to: Path | None = None
@@ -125,7 +128,7 @@ def _scenario(settings: RunSettings, seed: int):
 
 
 @functools.cache
-def _detector(path: Path, average_half_turn: bool = False):
+def _detector(path: Path, average_half_turn: bool = DEFAULT_AVERAGE_HALF_TURN):
     """The GR-ConvNet detector, loaded once per process and shared by its runs."""
     from drake_manip.models.inference import GraspDetector
     from drake_manip.models.weights import load_grconvnet

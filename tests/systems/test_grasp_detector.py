@@ -24,13 +24,14 @@ BOX_SIZE = np.array([0.1310, 0.0480, 0.0450])
 def station():
     from drake_manip.models.inference import GraspDetector
     from drake_manip.models.weights import load_grconvnet
-    from drake_manip.scenarios._protocol_cli import DEFAULT_WEIGHTS
+    from drake_manip.scenarios._protocol_cli import DEFAULT_AVERAGE_HALF_TURN, DEFAULT_WEIGHTS
 
     scenario = load_scenario("grasping_cell")
     scenario.objects.set, scenario.objects.count, scenario.objects.seed = "household", 1, BOX_SEED
     scenario.objects.drop_box = False
     station = build_station(scenario, with_planner=True,
-                            grasp_detector=GraspDetector(load_grconvnet(DEFAULT_WEIGHTS), device="cpu"))
+                            grasp_detector=GraspDetector(load_grconvnet(DEFAULT_WEIGHTS), device="cpu",
+                                                         average_half_turn=DEFAULT_AVERAGE_HALF_TURN))
     (spec,) = station.objects
     assert spec.kind == "box" and spec.half_height == pytest.approx(BOX_SIZE[2] / 2 + 0.001, abs=2e-4), (
         "objects.make_objects no longer draws the box this test expects from seed 214")
@@ -59,8 +60,6 @@ def test_the_best_grasp_closes_across_the_short_side_on_the_top_face(station, p_
     assert np.linalg.norm(grasp.p_RG[:2] - p_WB[:2]) < BOX_SIZE[0] / 2  # somewhere on the box
 
 
-@pytest.mark.xfail(strict=True, reason="issue 5: the shipped weights put the best grasp 2-3 cm from the centre "
-                   "along the box (results/diagnostics/box_grasp_*.txt)")
 @pytest.mark.parametrize("p_WB_xy, yaw_deg", POSES)
 def test_the_best_grasp_is_within_1_cm_of_the_box_centre(station, p_WB_xy, yaw_deg):
     grasp, p_WB, _ = best_grasp(station, p_WB_xy, yaw_deg)

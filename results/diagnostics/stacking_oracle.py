@@ -1,0 +1,108 @@
+"""Can the stacking env's pick and place build a tower at all? (issue 6: a RoManNet stacking run
+placed successfully only 17–32 % of the time, with no rising trend, over 824 iterations.)
+
+A scripted policy with ground truth plays `BlockStacking` through its ordinary action interface:
+pick the cube nearest the tallest column (not in it) at its centre and yaw, place it at the centre
+and yaw of that column's top cube. It prints every step (primitive, success, the stack heights
+from ground truth and from depth, the place point's offset from the top cube's centre) and then
+place success and completion over the episodes: what a perfect pixel-and-angle choice gets.
+
+    python results/diagnostics/stacking_oracle.py [--episodes 5] [--goal-height 4] [--seed 0] \
+        [--place-fingertip-height 0.02]
+
+`--place-fingertip-height` overrides `planning.PLACE_FINGERTIP_HEIGHT` (where a place stops the
+fingertips above the surface) for this process, to see whether the place height is what fails.
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+import os
+
+os.environ.setdefault("DRAKE_ALLOW_NETWORK", "none")
+
+import numpy as np
+
+from drake_manip import planning
+from drake_manip.envs import BlockStacking
+from drake_manip.envs.stacking import BLOCK_SIZE
+from drake_manip.rl.training import EVAL_STREAM, angle_bin, episode_seed
+
+
+def cube_yaws(env: BlockStacking) -> np.ndarray:
+    """Each cube's yaw (rad, about world z) from its pose; a cube's yaw repeats every π/2."""
+    context = env.station.plant.GetMyContextFromRoot(env.simulator.get_context())
+    return np.array([b.EvalPoseInWorld(context).rotation().ToRollPitchYaw().yaw_angle() for b in env._bodies])
+
+
+def columns(p_WO: np.ndarray, z_table: float) -> list[list[int]]:
+    """Cubes grouped into columns: each table-level cube with the cubes above it within half a block."""
+    levels = np.round((p_WO[:, 2] - z_table - BLOCK_SIZE / 2) / BLOCK_SIZE).astype(int)
+    result = []
+    for base in np.flatnonzero(levels == 0):
+        near = np.linalg.norm(p_WO[:, :2] - p_WO[base, :2], axis=1) <= BLOCK_SIZE / 2
+        column, level = [], 0
+        while np.any(near & (levels == level)):
+            column.append(int(np.flatnonzero(near & (levels == level))[0]))
+            level += 1
+        result.append(column)
+    return result
+
+
+def action_at(env: BlockStacking, primitive: int, p_W: np.ndarray, yaw: float) -> list[int]:
+    """The env action at the cell holding p_W with the angle bin nearest yaw."""
+    row, col = env.obs_workspace.cell_of(p_W)
+    name = ("push", "pick", "place")[primitive]
+    return [primitive, int(row), int(col), angle_bin(name, yaw, env.n_angles)]
+
+
+def main() -> None:
+    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    p.add_argument("--episodes", type=int, default=5)
+    p.add_argument("--goal-height", type=int, default=4)
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--place-fingertip-height", type=float, default=planning.PLACE_FINGERTIP_HEIGHT)
+    args = p.parse_args()
+    planning.PLACE_FINGERTIP_HEIGHT = args.place_fingertip_height
+    print(f"place fingertip height {args.place_fingertip_height} m")
+    env = BlockStacking(args.goal_height, 10)
+    z_table = env.obs_workspace.z_table
+    places = place_successes = completed = 0
+    for episode in range(args.episodes):
+        obs, info = env.reset(seed=episode_seed(args.seed, episode, EVAL_STREAM))
+        done = False
+        while not done:
+            p_WO, yaws = env._positions(), cube_yaws(env)
+            held = env._held()
+            in_play = [c for c in columns(p_WO, z_table) if all(env._in_play[c]) and not set(c) & set(held)]
+            centre = env.obs_workspace.center_of(112, 112)
+            target = max(in_play, key=lambda c: (len(c), -np.linalg.norm(p_WO[c[0], :2] - centre)))
+            if held:
+                top = target[-1]
+                action = action_at(env, 2, p_WO[top], yaws[top])
+            else:
+                others = [c[-1] for c in in_play if c is not target and len(c) == 1]
+                cube = min(others, key=lambda i: np.linalg.norm(p_WO[i, :2] - p_WO[target[0], :2]))
+                action = action_at(env, 1, p_WO[cube], yaws[cube])
+            obs, _, terminated, truncated, info = env.step(action)
+            done = terminated or truncated
+            line = (f"episode {episode} action {info['actions']:2d} {info['primitive']:5s} X={int(info['success'])} "
+                    f"height true {info['stack_height']} depth {info['stack_height_depth']} "
+                    f"planner {info['planner_status']}")
+            if info["primitive"] == "pick":
+                line += f" lifted {info['lifted_object'] or '-'}"
+            if info["primitive"] == "place":
+                places += 1
+                place_successes += info["success"]
+                offset = np.linalg.norm(np.array(info["p_W"][:2]) - p_WO[target[-1], :2])
+                line += f" place {1000 * offset:.1f} mm from the top cube's centre, yaw {math.degrees(yaws[target[-1]]):.0f}°"
+            print(line, flush=True)
+        completed += info["done_reason"] == "task_done"
+        print(f"episode {episode} ended: {info['done_reason']} after {info['actions']} actions", flush=True)
+    print(f"\nplaces {place_successes}/{places} successful ({100 * place_successes / max(places, 1):.1f} %), "
+          f"{completed}/{args.episodes} episodes completed (goal height {args.goal_height})")
+
+
+if __name__ == "__main__":
+    main()
