@@ -20,6 +20,7 @@ from pydrake.solvers import Solve
 from pydrake.trajectories import PiecewisePolynomial
 
 from drake_manip.scenario import EndEffectorConfig, Scenario
+from drake_manip.systems.gripper import FINGER_GAINS
 
 PRIMITIVES = ("push", "pick", "place", "home")
 PUSH_LENGTH = 0.10
@@ -33,6 +34,7 @@ SPEED_FRACTION = 0.9
 CARRY_SPEED_FRACTION = 0.5  # of the free-move speed while holding: a quarter of the acceleration
 MID_HEIGHT_MARGIN = 0.01    # pick_to_mid_height: fingertips this far below half the surface height
 FINGER_ROOT_CLEARANCE = 0.015  # ... but the surface never closer than this to the palm
+RELEASE_CLEARANCE = 0.01    # easing off (release_time > 0) ends with the set point this far wider than held
 
 
 class PlanningError(RuntimeError):
@@ -58,7 +60,9 @@ class Phase:
     """A timed joint path with the end-effector command held during it.
 
     `until` names a condition that ends it early ("sealed": the suction cup sealed); `then`
-    builds the following phase from the joint configuration where this one stopped.
+    builds the following phase from the joint configuration where this one stopped. `ee_ramp`
+    (start, end) instead moves the command linearly over the phase between these offsets from the
+    gripper width measured when it starts.
     """
 
     trajectory: PiecewisePolynomial
@@ -66,6 +70,7 @@ class Phase:
     name: str
     until: str | None = None
     then: object | None = None
+    ee_ramp: tuple[float, float] | None = None
 
 
 @dc.dataclass
@@ -306,8 +311,17 @@ class MotionPlanner:
         q_above = self._reach(above, theta, q_now, "place pre-pose")
         qs_down, down = self._chain(q_above, above, target, "place approach")
         _, up = self._chain(qs_down[-1], target, above, "place retreat")
+        ease_off = []
+        ee = self.scenario.end_effector
+        if not self._suction and ee.release_time > 0:
+            # From the set point whose PD force equals the grip force limit (where the squeeze
+            # starts to lessen) to just wider than the held object: the squeeze fades out.
+            squeezed = -2.0 * ee.max_force / FINGER_GAINS[0]
+            ease_off = [Phase(self.hold(qs_down[-1], ee.release_time), None, "ease off",
+                              ee_ramp=(squeezed, RELEASE_CLEARANCE))]
         return [Phase(self.joint_move(q_now, q_above, CARRY_SPEED_FRACTION), hold, "move above"),
                 Phase(down, hold, "descend"),
+                *ease_off,
                 Phase(self.hold(qs_down[-1], 0.4), release, "release"),
                 Phase(up, release, "retreat")]
 

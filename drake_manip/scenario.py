@@ -60,6 +60,10 @@ class EndEffectorConfig:
     # objects grasped off-centre better but kicks a released block sideways (3 cm in the stacking
     # test of tests/test_primitives.py), so only the grasping cells use it.
     pad_modulus: float = 0.0
+    # A place eases the grip off over this many seconds before opening (0: opens at once). Opening
+    # at once releases the squeeze in one go and kicked a cube placed on another 2-3 cm sideways,
+    # off the stack (results/diagnostics/stacking_oracle.py), so the RL cell eases off.
+    release_time: float = 0.0
     cup_radius: float = 0.015
     cup_length: float = 0.10
     max_load: float = 15.0
@@ -276,6 +280,8 @@ def validate(s: Scenario, source: str = "<scenario>") -> None:
     _require(ee.pick_depth < ee.finger_length, source, "end_effector.pick_depth",
              f"less than finger_length ({ee.finger_length})", ee.pick_depth)
     _require(ee.pad_modulus >= 0, source, "end_effector.pad_modulus", "0 (rigid) or a modulus in Pa", ee.pad_modulus)
+    _require(ee.release_time >= 0, source, "end_effector.release_time", "0 (open at once) or a duration in s",
+             ee.release_time)
     cam = s.camera
     _require(cam.width > 0 and cam.height > 0, source, "camera.width/height", "positive sizes",
              (cam.width, cam.height))

@@ -36,13 +36,12 @@ from drake_manip.robots import DEFAULT_BASE_POSES, ArmModel, add_arm, offline_pa
 from drake_manip.scenario import BinConfig, PlantSettings, Scenario
 from drake_manip.systems.arm_interface import arm_interface
 from drake_manip.systems.depth_noise import DepthNoise
-from drake_manip.systems.gripper import parallel_gripper_controller
+from drake_manip.systems.gripper import FINGER_GAINS, parallel_gripper_controller
 from drake_manip.systems.object_poses import ObjectPoses
 from drake_manip.systems.suction import SuctionCup, SuctionTarget
 
 RENDERER = "vtk"
 PALM_HEIGHT = 0.03
-FINGER_GAINS = (2000.0, 40.0)
 DROP_BOX_HEIGHT = 0.3  # taller than the pile of dropped objects, so none escapes over the walls
 
 

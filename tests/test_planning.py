@@ -1,11 +1,13 @@
-"""Motion planning helpers: how deep a pick goes, how fast a loaded arm moves."""
+"""Motion planning helpers: how deep a pick goes, how fast a loaded arm moves, how a place lets go."""
 
 import numpy as np
 import pytest
 
 from drake_manip.planning import (CARRY_SPEED_FRACTION, FINGER_ROOT_CLEARANCE, FINGERTIP_BELOW_TCP,
-                                  MID_HEIGHT_MARGIN, TABLE_CLEARANCE, MotionPlanner, pick_tcp_height)
+                                  MID_HEIGHT_MARGIN, RELEASE_CLEARANCE, TABLE_CLEARANCE, MotionPlanner,
+                                  PrimitiveRequest, pick_tcp_height)
 from drake_manip.scenario import EndEffectorConfig, load_scenario
+from drake_manip.systems.gripper import FINGER_GAINS
 
 
 def fingertip(z_surface, gripper, z_table=0.0):
@@ -46,3 +48,19 @@ def test_carrying_moves_take_longer_so_their_acceleration_is_lower():
     peak = lambda traj: max(np.abs(traj.EvalDerivative(t, 2)).max() for t in np.linspace(0, traj.end_time(), 50))
     assert peak(carry) == pytest.approx(peak(free) * CARRY_SPEED_FRACTION**2, rel=1e-6)
     np.testing.assert_allclose(carry.value(carry.end_time()).ravel(), q1)
+
+
+def test_an_rl_cell_place_eases_the_grip_off_before_opening_and_a_grasping_cell_opens_at_once():
+    def place_phases(preset):
+        planner = MotionPlanner(load_scenario(preset))
+        phases = planner.plan(PrimitiveRequest("place", (0.5, 0.0, 0.05), 0.0), planner.home_q).phases
+        return {p.name: p for p in phases}
+
+    rl = load_scenario("rl_cell").end_effector
+    phases = place_phases("rl_cell")
+    ease = phases["ease off"]
+    assert ease.trajectory.end_time() == pytest.approx(rl.release_time) and rl.release_time > 0
+    # from where the PD force equals the grip limit (the squeeze starts to fade) to just open
+    assert ease.ee_ramp == pytest.approx((-2 * rl.max_force / FINGER_GAINS[0], RELEASE_CLEARANCE))
+    assert list(phases).index("ease off") == list(phases).index("release") - 1
+    assert "ease off" not in place_phases("grasping_cell")

@@ -60,6 +60,10 @@ def test_place_on_another_cube_raises_the_stack_by_one(rl_two_cubes):
     assert outcome.result.status == "done", outcome.result.message
     after = stack_height([_p(station, simulator, i) for i in range(2)], CUBE, table)
     assert (before, after) == (1, 2)
+    # The RL cell eases the grip off before opening: opening at once kicked the cube 4-5 mm along
+    # the jaw here (2-3 cm in the stacking env, off the stack)
+    offset = np.linalg.norm(_p(station, simulator, 0)[:2] - _p(station, simulator, 1)[:2])
+    assert offset < 0.004, f"placed cube {1000 * offset:.1f} mm off the one below"
 
 
 def test_push_moves_a_cube_about_ten_centimetres_along_theta():

@@ -9,6 +9,7 @@ end_effector:
   finger_length: 0.05
   finger_width: 0.02
   max_force: 40.0
+  release_time: 0.5  # a place eases the grip off: opening at once kicked stacked cubes off
 camera:
   width: 640
   height: 480

@@ -9,6 +9,9 @@ import numpy as np
 from pydrake.systems.framework import Diagram, DiagramBuilder
 from pydrake.systems.primitives import MatrixGain, Saturation
 
+#: Each finger's PD gains in the plant (N/m, N·s/m); with its effort limit, the grip force.
+FINGER_GAINS = (2000.0, 40.0)
+
 
 def parallel_gripper_controller(stroke: float) -> Diagram:
     """A Diagram turning `width_command` (m) into `finger_desired_state` and reporting

@@ -45,6 +45,7 @@ class _Execution:
     phase_start: float = 0.0
     q_hold: np.ndarray | None = None
     ee_command: float = 0.0
+    ee_measured: float = 0.0  # the gripper width when the current phase started (its ee_ramp's origin)
 
 
 class PrimitivePlanner(LeafSystem):
@@ -84,12 +85,14 @@ class PrimitivePlanner(LeafSystem):
         t = context.get_time()
         request = self.get_input_port(0).Eval(context)
         if request.id > 0 and request.id != ex.result.id:
-            ex = self._start(request, t, self.get_input_port(1).Eval(context)[: self._n], ex)
+            ex = self._start(request, t, self.get_input_port(1).Eval(context)[: self._n], ex,
+                             float(self.get_input_port(2).Eval(context)[0]))
         elif ex.phases:
             ex = self._advance(context, ex, t)
         state.get_mutable_abstract_state(self._exec).set_value(ex)
 
-    def _start(self, request: PrimitiveRequest, t: float, q_now: np.ndarray, ex: _Execution) -> _Execution:
+    def _start(self, request: PrimitiveRequest, t: float, q_now: np.ndarray, ex: _Execution,
+               ee_measured: float) -> _Execution:
         t0 = time.perf_counter()
         base = PrimitiveResult(id=request.id, primitive=request.primitive, status="running", sim_start=t)
         try:
@@ -100,13 +103,15 @@ class PrimitivePlanner(LeafSystem):
             return _Execution(result, q_hold=q_now.copy(), ee_command=ex.ee_command)
         result = dc.replace(base, ik_solves=plan.ik_solves, ik_time=plan.ik_time,
                             plan_wall_time=time.perf_counter() - t0)
-        return self._enter(_Execution(result, tuple(plan.phases), t, q_now.copy(), ex.ee_command), t)
+        return self._enter(_Execution(result, tuple(plan.phases), t, q_now.copy(), ex.ee_command), t, ee_measured)
 
-    def _enter(self, ex: _Execution, t: float) -> _Execution:
-        """Start the first remaining phase at time t."""
+    def _enter(self, ex: _Execution, t: float, ee_measured: float) -> _Execution:
+        """Start the first remaining phase at time t (the gripper measuring `ee_measured`)."""
         phase = ex.phases[0]
         ee = ex.ee_command if phase.ee_command is None else phase.ee_command
-        return dc.replace(ex, phase_start=t, ee_command=ee)
+        if phase.ee_ramp is not None:
+            ee = ee_measured + phase.ee_ramp[0]
+        return dc.replace(ex, phase_start=t, ee_command=ee, ee_measured=ee_measured)
 
     def _advance(self, context, ex: _Execution, t: float) -> _Execution:
         phase = ex.phases[0]
@@ -114,7 +119,10 @@ class PrimitivePlanner(LeafSystem):
         ee_state = self.get_input_port(2).Eval(context)
         stopped_early = phase.until == "sealed" and ee_state[0] > 0.5
         if tau < phase.trajectory.end_time() and not stopped_early:
-            return ex
+            if phase.ee_ramp is None:
+                return ex
+            start, end = phase.ee_ramp
+            return dc.replace(ex, ee_command=ex.ee_measured + start + (end - start) * tau / phase.trajectory.end_time())
         q_end = phase.trajectory.value(min(tau, phase.trajectory.end_time())).ravel()
         rest = ex.phases[1:]
         if phase.then is not None:
@@ -126,7 +134,7 @@ class PrimitivePlanner(LeafSystem):
                 return self._finish(ex, t, q_end, ee_state, "failed", str(e))
         if not rest:
             return self._finish(ex, t, q_end, ee_state, "done", "")
-        return self._enter(dc.replace(ex, phases=rest, q_hold=q_end), t)
+        return self._enter(dc.replace(ex, phases=rest, q_hold=q_end), t, float(ee_state[0]))
 
     def _finish(self, ex, t, q_end, ee_state, status, message) -> _Execution:
         if self._suction:

@@ -68,7 +68,7 @@ def main() -> None:
     print(f"place fingertip height {args.place_fingertip_height} m")
     env = BlockStacking(args.goal_height, 10)
     z_table = env.obs_workspace.z_table
-    places = place_successes = completed = 0
+    places = place_successes = completed = failed_simulations = 0
     for episode in range(args.episodes):
         obs, info = env.reset(seed=episode_seed(args.seed, episode, EVAL_STREAM))
         done = False
@@ -85,7 +85,12 @@ def main() -> None:
                 others = [c[-1] for c in in_play if c is not target and len(c) == 1]
                 cube = min(others, key=lambda i: np.linalg.norm(p_WO[i, :2] - p_WO[target[0], :2]))
                 action = action_at(env, 1, p_WO[cube], yaws[cube])
-            obs, _, terminated, truncated, info = env.step(action)
+            try:
+                obs, _, terminated, truncated, info = env.step(action)
+            except RuntimeError as error:  # Drake's contact solve diverged: the episode is lost
+                print(f"episode {episode}: simulation failed ({str(error)[:90]})", flush=True)
+                failed_simulations += 1
+                break
             done = terminated or truncated
             line = (f"episode {episode} action {info['actions']:2d} {info['primitive']:5s} X={int(info['success'])} "
                     f"height true {info['stack_height']} depth {info['stack_height_depth']} "
@@ -98,10 +103,12 @@ def main() -> None:
                 offset = np.linalg.norm(np.array(info["p_W"][:2]) - p_WO[target[-1], :2])
                 line += f" place {1000 * offset:.1f} mm from the top cube's centre, yaw {math.degrees(yaws[target[-1]]):.0f}°"
             print(line, flush=True)
-        completed += info["done_reason"] == "task_done"
-        print(f"episode {episode} ended: {info['done_reason']} after {info['actions']} actions", flush=True)
+        if done:
+            completed += info["done_reason"] == "task_done"
+            print(f"episode {episode} ended: {info['done_reason']} after {info['actions']} actions", flush=True)
     print(f"\nplaces {place_successes}/{places} successful ({100 * place_successes / max(places, 1):.1f} %), "
-          f"{completed}/{args.episodes} episodes completed (goal height {args.goal_height})")
+          f"{completed}/{args.episodes} episodes completed (goal height {args.goal_height}), "
+          f"{failed_simulations} failed simulations")
 
 
 if __name__ == "__main__":
