@@ -612,6 +612,7 @@ class Trainer:
         environment = {"env": type(self.env).__name__, **{k: config[k] for k in TASK_SETTINGS[self.config.task]},
                        "max_actions": self.env.max_actions,
                        "learning": f"reward {self.config.reward}, exploration {self.config.exploration}, "
+                                   f"angle exploration {self.config.angle_exploration:g}, "
                                    f"network {self.config.network}, batch {self.config.batch_size}"}
         if "object_set" in environment:  # the set the env used (None in the config: its default)
             environment["object_set"] = self.env.station.scenario.objects.set
