@@ -31,8 +31,9 @@ def object_in_bin(p_WO, bin_cfg: BinConfig, table_height: float, *, above_rim: f
     return bool(inside_xy and floor <= p[2] <= floor + bin_cfg.inner_size[2] + above_rim)
 
 
-def stack_height(p_WOs, block_size: float, table_height: float, *, xy_tolerance: float | None = None) -> int:
-    """Ground truth: the number of blocks in the tallest column of stacked blocks.
+def stack_columns(p_WOs, block_size: float, table_height: float, *, xy_tolerance: float | None = None
+                  ) -> list[list[int]]:
+    """Ground truth: the columns of stacked blocks, each the indices of its blocks from the table up.
 
     Blocks belong to one column when their centres are within `xy_tolerance` (default: half a
     block) of the column's lowest block; only blocks resting on the one below count.
@@ -40,14 +41,20 @@ def stack_height(p_WOs, block_size: float, table_height: float, *, xy_tolerance:
     tol = block_size / 2 if xy_tolerance is None else xy_tolerance
     p = np.asarray(p_WOs, dtype=float).reshape(-1, 3)
     levels = np.round((p[:, 2] - table_height - block_size / 2) / block_size).astype(int)
-    best = 0
+    columns = []
     for base in np.flatnonzero(levels == 0):
         near = np.linalg.norm(p[:, :2] - p[base, :2], axis=1) <= tol
-        height = 0
-        while np.any(near & (levels == height)):
-            height += 1
-        best = max(best, height)
-    return best
+        column = []
+        while np.any(near & (levels == len(column))):
+            column.append(int(np.flatnonzero(near & (levels == len(column)))[0]))
+        columns.append(column)
+    return columns
+
+
+def stack_height(p_WOs, block_size: float, table_height: float, *, xy_tolerance: float | None = None) -> int:
+    """Ground truth: the number of blocks in the tallest column (:func:`stack_columns`)."""
+    columns = stack_columns(p_WOs, block_size, table_height, xy_tolerance=xy_tolerance)
+    return max((len(c) for c in columns), default=0)
 
 
 def heightmap_changed(before: np.ndarray, after: np.ndarray, *, min_cells: int = PUSH_MIN_CELLS,

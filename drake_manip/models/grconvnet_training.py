@@ -166,11 +166,12 @@ def evaluate(model, loader, device, jaw_pixels: float | None = None, average_hal
     from drake_manip.models.grconvnet import compute_loss
 
     for x, y, rects in loader:
-        pred = model(x.to(device))
+        x = x.to(device)
+        pred = model(x)
         loss_sum += float(compute_loss(pred, y.to(device).split(1, dim=1))[0]) * len(x)
         maps = torch.cat(pred, dim=1).cpu().numpy()
         if average_half_turn:
-            maps = half_turn_average(model, x.to(device), maps)
+            maps = half_turn_average(model, x, maps)
         for m, truth in zip(maps, rects):
             n += 1
             if len(truth) == 0:

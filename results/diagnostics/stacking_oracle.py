@@ -27,6 +27,7 @@ import numpy as np
 from drake_manip import planning
 from drake_manip.envs import BlockStacking
 from drake_manip.envs.stacking import BLOCK_SIZE
+from drake_manip.evaluation.success import stack_columns
 from drake_manip.rl.training import EVAL_STREAM, angle_bin, episode_seed
 
 
@@ -34,20 +35,6 @@ def cube_yaws(env: BlockStacking) -> np.ndarray:
     """Each cube's yaw (rad, about world z) from its pose; a cube's yaw repeats every π/2."""
     context = env.station.plant.GetMyContextFromRoot(env.simulator.get_context())
     return np.array([b.EvalPoseInWorld(context).rotation().ToRollPitchYaw().yaw_angle() for b in env._bodies])
-
-
-def columns(p_WO: np.ndarray, z_table: float) -> list[list[int]]:
-    """Cubes grouped into columns: each table-level cube with the cubes above it within half a block."""
-    levels = np.round((p_WO[:, 2] - z_table - BLOCK_SIZE / 2) / BLOCK_SIZE).astype(int)
-    result = []
-    for base in np.flatnonzero(levels == 0):
-        near = np.linalg.norm(p_WO[:, :2] - p_WO[base, :2], axis=1) <= BLOCK_SIZE / 2
-        column, level = [], 0
-        while np.any(near & (levels == level)):
-            column.append(int(np.flatnonzero(near & (levels == level))[0]))
-            level += 1
-        result.append(column)
-    return result
 
 
 def action_at(env: BlockStacking, primitive: int, p_W: np.ndarray, yaw: float) -> list[int]:
@@ -75,7 +62,7 @@ def main() -> None:
         while not done:
             p_WO, yaws = env._positions(), cube_yaws(env)
             held = env._held()
-            in_play = [c for c in columns(p_WO, z_table) if all(env._in_play[c]) and not set(c) & set(held)]
+            in_play = [c for c in stack_columns(p_WO, BLOCK_SIZE, z_table) if all(env._in_play[c]) and not set(c) & set(held)]
             centre = env.obs_workspace.center_of(112, 112)
             target = max(in_play, key=lambda c: (len(c), -np.linalg.norm(p_WO[c[0], :2] - centre)))
             if held:

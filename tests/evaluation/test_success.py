@@ -7,6 +7,7 @@ from drake_manip.evaluation.success import (
     heightmap_changed,
     object_in_bin,
     object_lifted,
+    stack_columns,
     stack_height,
     stack_height_from_depth,
 )
@@ -33,6 +34,11 @@ def test_stack_height_counts_only_supported_columns():
     assert stack_height(column + floating, B, 0.0) == 3
     assert stack_height(column[:1] + floating, B, 0.0) == 1
     assert stack_height([], B, 0.0) == 0
+
+
+def test_stack_columns_list_each_column_from_the_table_up():
+    blocks = [[0.51, 0.0, 1.5 * B], [0.7, 0.0, B / 2], [0.5, 0.0, B / 2], [0.7, 0.0, 2.5 * B]]
+    assert stack_columns(blocks, B, 0.0) == [[1], [2, 0]]  # the block at 0.7 m, 2.5 B, is unsupported
 
 
 def test_heightmap_change_threshold_is_300_cells_over_1cm():
