@@ -6,6 +6,7 @@ from __future__ import annotations
 import dataclasses as dc
 import itertools
 import time
+from collections.abc import Callable
 
 import numpy as np
 
@@ -26,10 +27,12 @@ class PrimitiveOutcome:
 
 
 def run_primitive(station, simulator, primitive: str, p_W=(0.0, 0.0, 0.0), theta: float = 0.0,
-                  *, timeout: float = 30.0) -> PrimitiveOutcome:
+                  *, timeout: float = 30.0, after_advance: Callable[[], None] | None = None) -> PrimitiveOutcome:
     """Send one request to a station built `with_planner=True` and simulate until it ends.
 
     `timeout` is in simulated seconds; a primitive still running then raises RuntimeError.
+    `after_advance` is called after every `AdvanceTo`, which a simulator monitor may have ended
+    early (see `drake_manip.ejection`), to act on the state there.
     """
     diagram = station.diagram
     if not diagram.HasInputPort("primitive_request"):
@@ -41,6 +44,8 @@ def run_primitive(station, simulator, primitive: str, p_W=(0.0, 0.0, 0.0), theta
     t_start, wall_start = context.get_time(), time.perf_counter()
     while True:
         simulator.AdvanceTo(context.get_time() + CHECK_PERIOD)
+        if after_advance is not None:
+            after_advance()
         result = result_port.Eval(context)
         if result.id == request.id and result.status != "running":
             break

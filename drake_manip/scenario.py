@@ -190,6 +190,24 @@ def load_scenario(path_or_preset: "str | Path") -> "Scenario":
     return parse_scenario(text, source=str(path))
 
 
+def with_plant_settings(scenario: Scenario, items) -> Scenario:
+    """A copy of `scenario` with plant settings overridden by "FIELD=VALUE" strings (as a
+    command line gives them), checked like a scenario file's."""
+    scenario = dc.replace(scenario, plant=dc.replace(scenario.plant))
+    fields = {f.name: f for f in dc.fields(PlantSettings)}
+    for item in items:
+        name, sep, value = item.partition("=")
+        if not sep or name not in fields:
+            raise ScenarioError(f"plant setting {item!r}: expected FIELD=VALUE with FIELD one of {sorted(fields)}")
+        kind = type(getattr(scenario.plant, name))
+        try:
+            setattr(scenario.plant, name, kind(value))
+        except ValueError:
+            raise ScenarioError(f"plant.{name}: expected a {kind.__name__}, got {value!r}") from None
+    validate(scenario, f"{scenario.name} with {', '.join(items)}")
+    return scenario
+
+
 def parse_scenario(text: str, source: str = "<string>") -> Scenario:
     """Parse YAML text into a validated Scenario; errors name `source` and the field."""
     try:

@@ -2,7 +2,9 @@
 
 import pytest
 
-from drake_manip.scenario import Scenario, ScenarioError, load_scenario, parse_scenario, preset_names
+from drake_manip.scenario import (
+    Scenario, ScenarioError, load_scenario, parse_scenario, preset_names, with_plant_settings,
+)
 
 PRESETS = ("grasping_cell", "rl_cell", "suction_cell", "baxter_bench")
 
@@ -70,3 +72,14 @@ def test_grasping_cells_have_compliant_finger_pads_and_the_rl_cell_rigid_ones():
     assert load_scenario("grasping_cell").end_effector.pad_modulus == 2.0e6
     assert load_scenario("baxter_bench").end_effector.pad_modulus == 2.0e6
     assert load_scenario("rl_cell").end_effector.pad_modulus == 0.0
+
+
+def test_plant_settings_overridden_from_strings_leave_the_original_and_are_checked():
+    cell = load_scenario("rl_cell")
+    sap = with_plant_settings(cell, ["contact_approximation=sap", "time_step=0.004"])
+    assert (sap.plant.contact_approximation, sap.plant.time_step) == ("sap", 0.004)
+    assert (cell.plant.contact_approximation, cell.plant.time_step) == ("lagged", 0.008)
+    for items, fragment in [(["time_step=0.1"], "plant.time_step"), (["time_step=fast"], "expected a float"),
+                            (["contact=sap"], "FIELD one of"), (["contact_approximation=rigid"], "plant.contact_approximation")]:
+        with pytest.raises(ScenarioError, match=fragment):
+            with_plant_settings(cell, items)

@@ -87,11 +87,11 @@ def main(argv=None) -> dict:
 
     def progress(key, log) -> None:
         print(f"{case_name(args.task, key[0])} run {key[1] + 1}/{args.runs}: {log.done_reason} after "
-              f"{log.actions} actions", flush=True)
+              f"{log.actions} actions" + (f" ({log.error})" if log.error else ""), flush=True)
 
     def lost(key, error) -> EpisodeLog:  # a run whose worker crashed on every try: counted as a failed simulation
         print(f"{case_name(args.task, key[0])} run {key[1] + 1}/{args.runs}: {error}", flush=True)
-        return EpisodeLog(0, done_reason=SIMULATION_FAILED)
+        return EpisodeLog(0, done_reason=SIMULATION_FAILED, error=str(error))
 
     logs = dict(zip(keys, run_episodes(functools.partial(run_test, settings), keys, workers=args.workers,
                                        ray_address=args.ray_address, progress=progress, lost=lost)))

@@ -24,7 +24,11 @@ a step with X false. `info` also holds the executed action (`primitive`, `action
 `planner_status` / `planner_message`, `grasped`, `heightmap_changed`, task progress P (`progress`,
 from depth, per task) and `progress_reversal`, the counters `actions` and `failed_attempts`, ground
 truth (`objects_total`, `objects_in_play`, `objects_in_workspace`, `objects_held`,
-`object_positions` {name: p_WO}) plus the task's own entries, and `done_reason`.
+`object_positions` {name: p_WO}, `objects_ejected`) plus the task's own entries, and `done_reason`.
+
+An object the contact solve throws off mid-primitive (faster than `drake_manip.ejection`'s limits,
+which nothing in the cell reaches otherwise) is parked and out of play at once, as one that left
+the cell, before its state turns non-finite; `objects_ejected` counts them in the episode.
 
 Episode end (REFERENCE §6): the task is done (terminated), or `max_failed_attempts` (10)
 unsuccessful primitives in a row, or `max_actions` primitives (both truncated); `info["done_reason"]`
@@ -52,6 +56,7 @@ from gymnasium import spaces
 
 from drake_manip import objects
 from drake_manip.camera import Workspace, heightmap
+from drake_manip.ejection import EjectionGuard
 from drake_manip.evaluation.success import heightmap_changed, object_lifted
 from drake_manip.planning import PUSH_LENGTH
 from drake_manip.primitives import run_primitive
@@ -164,6 +169,7 @@ class PrimitiveEnv(gym.Env):
         self._K = station.camera_info.intrinsic_matrix()
         self._X_WC = station.X_WC.GetAsMatrix4()
         self._bodies = [station.object_body(i) for i in range(len(station.objects))]
+        self._guard = EjectionGuard(station.plant, self._bodies)
         self._bounding_radius = np.array([np.hypot(s.radius, s.half_height) for s in station.objects])
         ee = scenario.end_effector
         half_width = ee.stroke / 2 + ee.finger_thickness if ee.type == "parallel_gripper" else ee.cup_radius
@@ -173,6 +179,7 @@ class PrimitiveEnv(gym.Env):
         self._obs: tuple[np.ndarray, np.ndarray] | None = None
         self._actions = 0
         self._failures = 0
+        self._ejected = 0
         self._objects_total = 0
         self._occupied_at_start = 0
 
@@ -192,6 +199,7 @@ class PrimitiveEnv(gym.Env):
         self._spawn(self.np_random, options or {})
         self._actions = 0
         self._failures = 0
+        self._ejected = 0
         self._objects_total = int(np.count_nonzero(self._in_play))
         obs = self._observe()
         self._begin_task(self._obs[1])
@@ -300,12 +308,17 @@ class PrimitiveEnv(gym.Env):
                 depth, workspace, primitive, row, col, theta):
             status, message, grasped = "skipped", "nothing within reach in the heightmap", False
         else:
-            result = run_primitive(self.station, self.simulator, primitive, p_W, theta).result
-            status, message, grasped = result.status, result.message, bool(result.grasped)
-            if status != "infeasible":  # the arm moved: park it out of the camera's view again
-                home = run_primitive(self.station, self.simulator, "home").result
-                if home.status != "done":
-                    message = f"{message}; home {home.status}: {home.message}".lstrip("; ")
+            self._guard.install(self.simulator)
+            try:
+                result = run_primitive(self.station, self.simulator, primitive, p_W, theta,
+                                       after_advance=self._park_ejected).result
+                status, message, grasped = result.status, result.message, bool(result.grasped)
+                if status != "infeasible":  # the arm moved: park it out of the camera's view again
+                    home = run_primitive(self.station, self.simulator, "home", after_advance=self._park_ejected).result
+                    if home.status != "done":
+                        message = f"{message}; home {home.status}: {home.message}".lstrip("; ")
+            finally:
+                self.simulator.clear_monitor()
         p_WO_after = self._positions()
         held_after = self._held()
         lifted = next((i for i in held_after if primitive == "pick"
@@ -350,6 +363,13 @@ class PrimitiveEnv(gym.Env):
         objects.park(self.station.plant, self._plant_context(), self._bodies[i], i)
         self._in_play[i] = False
 
+    def _park_ejected(self) -> None:
+        """Take every object the ejection guard stopped the simulator for out of play (it left the
+        cell: see `drake_manip.ejection`), counting it in `info["objects_ejected"]`."""
+        for i in self._guard.ejected(self.simulator.get_context()):
+            self._park(i)
+            self._ejected += 1
+
     def _in_workspace(self, p_WO: np.ndarray, workspace: Workspace) -> np.ndarray:
         """Which objects in play have their origin over `workspace` (xy inside its square)."""
         lo = np.array([workspace.x_min, workspace.y_min])
@@ -389,6 +409,7 @@ class PrimitiveEnv(gym.Env):
             "failed_attempts": self._failures,
             "objects_total": self._objects_total,
             "objects_in_play": int(np.count_nonzero(self._in_play)),
+            "objects_ejected": self._ejected,
             "objects_in_workspace": int(np.count_nonzero(self._in_workspace(p_WO, self.obs_workspace))),
             "objects_held": [names[i] for i in self._held()],
             "object_positions": {names[i]: p_WO[i].tolist() for i in np.flatnonzero(self._in_play)},

@@ -30,18 +30,24 @@ SIMULATION_FAILED = "simulation_failed"  # the run's simulation raised (not a ta
 @dataclass
 class EpisodeLog:
     """One episode: per-step primitive names and success flags, the env's `done_reason` (empty
-    while running) and the ideal number of actions for the task it started with."""
+    while running), the ideal number of actions for the task it started with, the objects the
+    env took out as ejected by the contact solve (`drake_manip.ejection`) and, when its
+    simulation failed, the error Drake raised."""
 
     ideal_actions: int
     primitives: list[str] = field(default_factory=list)
     successes: list[bool] = field(default_factory=list)
     done_reason: str = ""
+    error: str = ""
+    ejected: int = 0
 
-    def record(self, primitive: str, success: bool, done_reason: str = "") -> None:
-        """Append one step (and the episode's end reason, when the step ended it)."""
+    def record(self, primitive: str, success: bool, done_reason: str = "", ejected: int = 0) -> None:
+        """Append one step (and the episode's end reason, when the step ended it; `ejected` is the
+        env's count of ejected objects so far)."""
         self.primitives.append(primitive)
         self.successes.append(bool(success))
         self.done_reason = done_reason
+        self.ejected = int(ejected)
 
     @property
     def actions(self) -> int:
@@ -66,12 +72,13 @@ class EpisodeLog:
 
     def to_dict(self) -> dict:
         return {"ideal_actions": self.ideal_actions, "primitives": list(self.primitives),
-                "successes": list(self.successes), "done_reason": self.done_reason}
+                "successes": list(self.successes), "done_reason": self.done_reason,
+                "ejected": self.ejected, **({"error": self.error} if self.error else {})}
 
     @classmethod
     def from_dict(cls, d: dict) -> EpisodeLog:
         return cls(int(d["ideal_actions"]), list(d["primitives"]), [bool(s) for s in d["successes"]],
-                   str(d["done_reason"]))
+                   str(d["done_reason"]), str(d.get("error", "")), int(d.get("ejected", 0)))
 
 
 def ideal_actions(task: str, *, objects: int = 0, goal_height: int = 0, transfers: int = 1) -> int:
@@ -111,7 +118,8 @@ def summarize(runs: list[EpisodeLog]) -> dict:
             "completion_rate": completion_rate(runs), "pick_success": pick_success(runs),
             "action_efficiency": action_efficiency(runs),
             "actions": sum(r.actions for r in runs), "picks": sum(r.picks for r in runs),
-            "simulation_failures": sum(r.done_reason == SIMULATION_FAILED for r in runs)}
+            "simulation_failures": sum(r.done_reason == SIMULATION_FAILED for r in runs),
+            "objects_ejected": sum(r.ejected for r in runs)}
 
 
 def learning_curve(successes, completed_ideal, window: int) -> tuple[np.ndarray, np.ndarray]:

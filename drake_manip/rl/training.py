@@ -241,15 +241,15 @@ def run_greedy_episode(env: PrimitiveEnv, agent: Agent, task: str, seed: int, *,
     while not done:
         try:
             action, next_obs, terminated, truncated, next_info = act_and_step(env, agent, obs, info, prev_q)
-        except RuntimeError:
-            log.done_reason = SIMULATION_FAILED
+        except RuntimeError as error:
+            log.done_reason, log.error = SIMULATION_FAILED, str(error)
             break
         if buffer is not None:
             reward = step_reward(learn_reward, next_info, progress_reference(info))
             buffer.add(step_transition(agent, obs, prev_q, action, next_info, reward, next_obs, terminated))
             agent.learn(buffer.sample(1, rng))
         prev_q, obs, info = next_prev_q(agent, action), next_obs, next_info
-        log.record(info["primitive"], info["success"], info["done_reason"])
+        log.record(info["primitive"], info["success"], info["done_reason"], info["objects_ejected"])
         done = terminated or truncated
     return log
 
@@ -344,7 +344,7 @@ class Actor:
             return SimFailure(self.episode_index, str(error))
         reward = step_reward(self.config.reward, info, self._progress)
         transition = step_transition(self.agent, obs, prev_q, action, info, reward, next_obs, terminated)
-        self._episode.record(info["primitive"], info["success"], info["done_reason"])
+        self._episode.record(info["primitive"], info["success"], info["done_reason"], info["objects_ejected"])
         finished = self._episode if terminated or truncated else None
         if finished is not None:
             self.abandon()

@@ -1,5 +1,6 @@
 """ClutterRemoval on a real diagram with two cubes: picks remove objects, pushes into free space
-change nothing, seeds make resets repeatable, ten failures in a row end an episode."""
+change nothing, seeds make resets repeatable, ten failures in a row end an episode, an object
+thrown faster than the ejection limit is taken out of play."""
 
 import os
 
@@ -7,8 +8,10 @@ os.environ.setdefault("DRAKE_ALLOW_NETWORK", "none")
 
 import numpy as np
 import pytest
+from pydrake.multibody.math import SpatialVelocity
 
 from drake_manip.envs import ClutterRemoval
+from drake_manip.ejection import MAX_SPEED_M_S
 from drake_manip.envs.base import FREE_HEIGHT
 
 PICK, PUSH = 1, 0
@@ -101,3 +104,16 @@ def test_angle_bins_cover_half_a_turn_for_pick_and_a_full_turn_for_push(env):
     assert env.step([PUSH, row, col, quarter])[4]["theta"] == pytest.approx(np.pi / 2)
     with pytest.raises(ValueError, match="action must be"):
         env.step([3, row, col, 0])
+
+
+def test_an_object_thrown_faster_than_the_ejection_limit_is_taken_out_of_play(env):
+    _, info = env.reset(seed=0)
+    first, second = sorted(info["object_positions"])
+    thrown = env._bodies[[s.name for s in env.station.objects].index(second)]
+    env.station.plant.SetFreeBodySpatialVelocity(env._plant_context(), thrown,
+                                                 SpatialVelocity(w=[0.0, 0.0, 0.0], v=[0.0, 0.0, MAX_SPEED_M_S + 2.0]))
+    row, col = _cell(env, info["object_positions"][first])
+    _, _, terminated, _, info = env.step([PICK, row, col, 0])
+    assert info["objects_ejected"] == 1 and second not in info["object_positions"]
+    assert info["success"] and info["lifted_object"] == first
+    assert terminated and info["done_reason"] == "task_done"

@@ -61,6 +61,16 @@ def test_episode_log_round_trips_through_a_dict(runs):
     assert again == runs[0] and again.completed and again.successful_picks == 3
 
 
+def test_ejections_and_a_failed_simulation_s_error_are_kept_and_counted():
+    thrown = _log(2, [("pick", True), ("pick", True)], "task_done")
+    thrown.record("pick", True, "task_done", ejected=1)
+    failed = EpisodeLog(2, done_reason="simulation_failed", error="SceneGraph encountered a non-finite value")
+    for log in (thrown, failed):
+        assert EpisodeLog.from_dict(log.to_dict()) == log
+    assert summarize([thrown, failed])["objects_ejected"] == 1
+    assert summarize([thrown, failed])["simulation_failures"] == 1
+
+
 def test_learning_curve_rolls_over_the_window():
     successes, completed_ideal = [1, 0, 1, 1], [0, 0, 2, 0]
     success, efficiency = learning_curve(successes, completed_ideal, window=3)
