@@ -1,13 +1,15 @@
 """Catch an object the contact solve throws out of the cell before its state turns non-finite.
 
-With the 8 ms "lagged" step, a light block squeezed between fingers and neighbours is now and
-then shot off at several m/s (a contact solve that diverged for a step, not a physical impulse);
-in free flight its angular speed then grows without bound (the step integrates the gyroscopic
-term explicitly) until SceneGraph rejects a NaN pose, about 0.4 s later. Nothing in our cells
-moves that fast otherwise: the arm's tool stays under 1.5 m/s, dropped objects land under 2.5 m/s.
-`EjectionGuard` is a Simulator monitor that stops `AdvanceTo` at the first step where an object
-moves faster than `max_speed` or spins faster than `max_spin`; the caller then takes it out of
-play (`ejected` says which), as an object that left the cell, instead of losing the episode.
+Now and then a light block squeezed between the fingers and its neighbours is shot off at
+several m/s by a contact solve that went wrong for a step (not a physical impulse): with the
+8 ms "lagged" approximation 26 blocks in 316 greedy clutter actions, with "similar" (the RL cell's)
+1 in 317. In free flight its angular speed then grows without bound (the step integrates the
+gyroscopic term explicitly) until SceneGraph rejects a NaN pose, about 0.4 s later. Objects in
+our cells do not move that fast otherwise: free fall from the table to the floor 0.75 m below
+ends at 3.8 m/s, and the arm pushes and carries far slower. `EjectionGuard` is a Simulator monitor that stops
+`AdvanceTo` at the first step where an object moves faster than `max_speed` or spins faster than
+`max_spin`; the caller then takes it out of play (`ejected` says which), as an object that left
+the cell, instead of losing the episode.
 """
 
 from __future__ import annotations

@@ -140,7 +140,13 @@ class PlantSettings:
     standing on two large polygons (the triangle block) rocks and walks; "triangle" gives every
     triangle of a contact surface its own point, which keeps single blocks, piles and tilted
     objects at rest. 8 ms is the step at which dropped piles of 30 blocks stayed on the table
-    (at 10 ms one threw a block off); objects.py sets the modulus for it.
+    (at 10 ms one threw a block off); objects.py sets the modulus for it. At 8 ms "lagged" also
+    now and then shoots a light block squeezed between the fingers and its neighbours out at
+    several m/s: over the same 30 greedy RoManNet clutter runs it ejected 26 blocks in 316 actions,
+    "similar" (the other Hunt-Crossley approximation) 1 in 317 and "sap" 4 in 303, but "sap" also
+    pushed a cube 19 cm for a 10 cm push (`drake_manip.ejection`; results/diagnostics/ejection_rate*).
+    The RL cell uses "similar"; the grasping cells keep "lagged", with which their protocols were
+    measured.
     """
 
     time_step: float = 0.008

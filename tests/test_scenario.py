@@ -75,7 +75,7 @@ def test_grasping_cells_have_compliant_finger_pads_and_the_rl_cell_rigid_ones():
 
 
 def test_plant_settings_overridden_from_strings_leave_the_original_and_are_checked():
-    cell = load_scenario("rl_cell")
+    cell = load_scenario("grasping_cell")
     sap = with_plant_settings(cell, ["contact_approximation=sap", "time_step=0.004"])
     assert (sap.plant.contact_approximation, sap.plant.time_step) == ("sap", 0.004)
     assert (cell.plant.contact_approximation, cell.plant.time_step) == ("lagged", 0.008)

@@ -25,5 +25,7 @@ workspace:
   bounds_min: [0.276, -0.224]
   bounds_max: [0.724, 0.224]
 objects: {set: toy_blocks, count: 10, seed: 0}
-plant: {time_step: 0.008, contact_approximation: lagged, contact_model: hydroelastic_with_fallback,
+# "similar", not "lagged": at 8 ms "lagged" shot 26 blocks out of the cell over 316 greedy clutter
+# actions (a light block squeezed by the fingers), "similar" 1 over 317 (scenario.PlantSettings).
+plant: {time_step: 0.008, contact_approximation: similar, contact_model: hydroelastic_with_fallback,
         contact_surface_representation: triangle}

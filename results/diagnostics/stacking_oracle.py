@@ -62,14 +62,19 @@ def main() -> None:
         while not done:
             p_WO, yaws = env._positions(), cube_yaws(env)
             held = env._held()
-            in_play = [c for c in stack_columns(p_WO, BLOCK_SIZE, z_table) if all(env._in_play[c]) and not set(c) & set(held)]
+            reachable = env._in_workspace(p_WO, env.obs_workspace)  # a cube knocked out of the workspace is lost
+            in_play = [c for c in stack_columns(p_WO, BLOCK_SIZE, z_table)
+                       if all(reachable[c]) and not set(c) & set(held)]
             centre = env.obs_workspace.center_of(112, 112)
             target = max(in_play, key=lambda c: (len(c), -np.linalg.norm(p_WO[c[0], :2] - centre)))
+            others = [c[-1] for c in in_play if c is not target and len(c) == 1]
+            if not held and not others:
+                print(f"episode {episode}: no loose cube left in the workspace", flush=True)
+                break
             if held:
                 top = target[-1]
                 action = action_at(env, 2, p_WO[top], yaws[top])
             else:
-                others = [c[-1] for c in in_play if c is not target and len(c) == 1]
                 cube = min(others, key=lambda i: np.linalg.norm(p_WO[i, :2] - p_WO[target[0], :2]))
                 action = action_at(env, 1, p_WO[cube], yaws[cube])
             try:
