@@ -5,7 +5,8 @@
         [--workers N] [--ray-address ADDR]
 Greedy policy (among the same action candidates as in training), the weights reloaded from the
 file at the start of every run and frozen during it, or with --online-learning trained on each
-step's own transition as the public code's test mode does (no replay); per case: completion rate,
+step's own transition as the public code's test mode does (no replay), and with
+--avoid-repeated-failures not repeating a failed action on an unchanged heightmap; per case: completion rate,
 pick success and action efficiency (drake_manip.evaluation.rl_metrics). Arrangements run all 11 cases unless --case is given; clutter
 tests on 30 objects by default (training used 10). Prints a table and writes JSON (--out, default
 beside the weights); --card appends the table to the weights' model card. Each run builds its own
@@ -64,6 +65,9 @@ def parse_args(argv=None) -> argparse.Namespace:
     p.add_argument("--online-learning", action="store_true",
                    help="learn during each run from every step (one SGD step on it, no replay), as the public "
                         "code's test mode; the weights are reset at each run either way (default: frozen)")
+    p.add_argument("--avoid-repeated-failures", action="store_true",
+                   help="do not try a failed action again (its primitive within 1 cm of its pixel) until the "
+                        "heightmap changes, as the grasping protocols do (default: plain greedy)")
     add_arguments(p)
     args = p.parse_args(argv)
     try:
@@ -82,7 +86,7 @@ def main(argv=None) -> dict:
     settings = EvalSettings(weights=args.weights.resolve(), task=args.task, num_objects=num_objects,
                             object_set=args.object_set, goal_height=args.goal_height, max_actions=args.max_actions,
                             seed=args.seed, threads=args.threads, device=args.device,
-                            online_learning=args.online_learning)
+                            online_learning=args.online_learning, avoid_repeats=args.avoid_repeated_failures)
     keys = [(case, run) for case in cases for run in range(args.runs)]
 
     def progress(key, log) -> None:
@@ -108,7 +112,7 @@ def main(argv=None) -> dict:
     out = args.out or args.weights.with_name(f"{args.weights.stem}_eval_{args.task}.json")
     report = {"weights": str(args.weights), "task": args.task, "runs_per_case": args.runs,
               "num_objects": num_objects if args.task != "arrangements" else None, "seed": args.seed,
-              "online_learning": args.online_learning,
+              "online_learning": args.online_learning, "avoid_repeated_failures": args.avoid_repeated_failures,
               "command": command, "results": results,
               "runs": [{"case": case, "run": run, **log.to_dict()} for (case, run), log in logs.items()]}
     out.write_text(json.dumps(json_ready(report), indent=2))

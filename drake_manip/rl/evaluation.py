@@ -37,6 +37,7 @@ class EvalSettings:
     threads: int = 1
     device: str | None = None
     online_learning: bool = False
+    avoid_repeats: bool = False
 
 
 def run_test(settings: EvalSettings, key: tuple[int | None, int]) -> EpisodeLog:
@@ -49,7 +50,8 @@ def run_test(settings: EvalSettings, key: tuple[int | None, int]) -> EpisodeLog:
         reward = training_reward(settings.weights)
         agent = Agent(load_romannet(settings.weights, settings.device), settings.device, spread=reward_spread(reward))
         return run_greedy_episode(env, agent, settings.task, episode_seed(settings.seed, run, EVAL_STREAM),
-                                  learn_reward=reward if settings.online_learning else None)
+                                  learn_reward=reward if settings.online_learning else None,
+                                  avoid_repeats=settings.avoid_repeats)
     finally:
         env.close()
 

@@ -74,6 +74,8 @@ CURVE_PNG = "learning_curve.png"
 #: Push candidates start on free table this far (m) from the nearest occupied cell.
 PUSH_MIN_CLEARANCE = 0.02
 PUSH_REACH = 0.06
+#: Heightmap cells (1 cm at 2 mm a cell) around a failed action that `avoid_repeats` leaves out.
+REPEAT_RADIUS = 5
 #: The TrainConfig fields that set up each task's env (recorded in model cards).
 TASK_SETTINGS = {"clutter": ("num_objects", "object_set"), "arrangements": ("case",),
                  "stacking": ("goal_height", "num_objects"), "suction": ("num_objects", "object_set")}
@@ -179,6 +181,16 @@ def candidate_mask(depth: np.ndarray, holding: bool, resolution: float) -> np.nd
     return mask
 
 
+def failed_action_mask(shape: tuple[int, int], failed: list[tuple[int, int, int]], radius: int) -> np.ndarray:
+    """3×H×W bool (PRIMITIVES order): True within `radius` cells of each failed (primitive index,
+    row, col), the actions a greedy test run with `avoid_repeats` leaves out."""
+    mask = np.zeros((len(PRIMITIVES), *shape), bool)
+    rows, cols = np.ogrid[:shape[0], :shape[1]]
+    for primitive, row, col in failed:
+        mask[primitive] |= (rows - row) ** 2 + (cols - col) ** 2 <= radius ** 2
+    return mask
+
+
 def step_reward(kind: str, info: dict, progress_before: float) -> float:
     """The reward of the step that returned `info` (kinds in :data:`REWARDS`); a progress reversal
     earns nothing under the task-progress rewards."""
@@ -194,13 +206,17 @@ def progress_reference(info: dict) -> float:
 
 
 def act_and_step(env: PrimitiveEnv, agent: Agent, obs: dict, info: dict, prev_q: np.ndarray | None = None,
-                 explorer=None, rng: np.random.Generator | None = None, angle_rate: float = 0.0):
+                 explorer=None, rng: np.random.Generator | None = None, angle_rate: float = 0.0,
+                 exclude: np.ndarray | None = None):
     """Choose an action among the candidates of (`obs`, `info`) and execute it in `env`
-    (`explorer`, `rng` and `angle_rate` as for :meth:`Agent.act`).
+    (`explorer`, `rng` and `angle_rate` as for :meth:`Agent.act`); `exclude` (3×H×W bool) takes
+    candidates out, unless it would leave none.
 
     Returns (the agent's :class:`Action`, next observation, terminated, truncated, next info).
     """
     mask = candidate_mask(obs["depth"], bool(info["objects_held"]), env.obs_workspace.resolution)
+    if exclude is not None and (mask & ~exclude).any():
+        mask &= ~exclude
     action = agent.act((obs["color"], obs["depth"]), prev_q, explorer, rng, mask, angle_rate)
     env_action = [PRIMITIVES.index(action.primitive), action.row, action.col,
                   angle_bin(action.primitive, action.theta, env.n_angles)]
@@ -224,7 +240,7 @@ def step_transition(agent: Agent, obs: dict, prev_q: np.ndarray | None, action: 
 
 
 def run_greedy_episode(env: PrimitiveEnv, agent: Agent, task: str, seed: int, *,
-                       learn_reward: str | None = None) -> EpisodeLog:
+                       learn_reward: str | None = None, avoid_repeats: bool = False) -> EpisodeLog:
     """One test run: reset with `seed`, act greedily until the episode ends, log every step. A step
     whose simulation fails (e.g. a non-finite contact solve) ends the run as SIMULATION_FAILED:
     not completed, and counted apart by `summarize`.
@@ -232,15 +248,23 @@ def run_greedy_episode(env: PrimitiveEnv, agent: Agent, task: str, seed: int, *,
     With `learn_reward` (one of REWARDS) the agent also learns online, as the public code's test
     mode does: after every step one SGD step on that step's transition alone (no replay), so a pick
     that failed on an unchanged scene is not repeated until the run gives up. The caller resets the
-    weights between runs."""
+    weights between runs.
+
+    With `avoid_repeats`, a failed step that left the heightmap unchanged is not tried again
+    (its primitive within REPEAT_RADIUS cells of its pixel) until the heightmap changes: frozen
+    weights on an unchanged scene choose the same action, which otherwise repeats until the run
+    gives up, as the grasping protocols' `untried` does for GR-ConvNet."""
     obs, info = env.reset(seed=seed)
+    failed: list[tuple[int, int, int]] = []
     log = EpisodeLog(episode_ideal(task, env, info))
     buffer = RankBasedReplay(1, shape=env.obs_workspace.shape, with_prev_q=agent.model.pac) if learn_reward else None
     rng = np.random.default_rng(seed)  # the one-transition buffer's draw
     prev_q, done = None, False
     while not done:
         try:
-            action, next_obs, terminated, truncated, next_info = act_and_step(env, agent, obs, info, prev_q)
+            exclude = failed_action_mask(obs["depth"].shape, failed, REPEAT_RADIUS) if failed else None
+            action, next_obs, terminated, truncated, next_info = act_and_step(env, agent, obs, info, prev_q,
+                                                                              exclude=exclude)
         except RuntimeError as error:
             log.done_reason, log.error = SIMULATION_FAILED, str(error)
             break
@@ -248,6 +272,9 @@ def run_greedy_episode(env: PrimitiveEnv, agent: Agent, task: str, seed: int, *,
             reward = step_reward(learn_reward, next_info, progress_reference(info))
             buffer.add(step_transition(agent, obs, prev_q, action, next_info, reward, next_obs, terminated))
             agent.learn(buffer.sample(1, rng))
+        if avoid_repeats:
+            unchanged_failure = not (next_info["success"] or next_info["heightmap_changed"])
+            failed = failed + [(PRIMITIVES.index(action.primitive), action.row, action.col)] if unchanged_failure else []
         prev_q, obs, info = next_prev_q(agent, action), next_obs, next_info
         log.record(info["primitive"], info["success"], info["done_reason"], info["objects_ejected"])
         done = terminated or truncated

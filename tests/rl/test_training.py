@@ -16,7 +16,7 @@ from drake_manip.checkpoint import load_checkpoint
 from drake_manip.models.romannet import PRIMITIVES, load_romannet
 from drake_manip.rl.training import (
     CHECKPOINT, CURVE_CSV, CURVE_PNG, WEIGHTS, TrainConfig, Trainer, angle_bin, candidate_mask, card_path,
-    episode_seed, progress_reference, step_reward, stored_config,
+    episode_seed, failed_action_mask, progress_reference, step_reward, stored_config,
 )
 
 TINY = TrainConfig(num_objects=2, object_set="cubes", channels=8, blocks=1, batch_size=2, replay_capacity=64,
@@ -202,6 +202,15 @@ def test_candidate_mask():
     assert held[PLACE].all() and not held[[PUSH, PICK]].any()
     empty = candidate_mask(np.zeros_like(depth), False, 0.002)
     assert empty[[PUSH, PICK]].all() and not empty[PLACE].any()
+
+
+def test_failed_action_mask_covers_a_disc_around_each_failure_for_its_primitive_only():
+    mask = failed_action_mask((100, 100), [(PICK, 50, 50), (PICK, 50, 53), (PUSH, 0, 0)], radius=2)
+    assert mask.shape == (3, 100, 100) and not mask[PLACE].any()
+    assert mask[PICK, 50, 48] and mask[PICK, 50, 55] and mask[PICK, 52, 50] and not mask[PICK, 53, 50]
+    assert mask[PICK].sum() == 13 + 13 - 2  # two 13-cell discs, 3 columns apart, sharing 2 cells
+    assert mask[PUSH, 0, 2] and mask[PUSH].sum() == 6  # a disc clipped by the corner
+    assert not failed_action_mask((100, 100), [], radius=2).any()
 
 
 def test_step_reward_and_progress_reference():

@@ -73,8 +73,9 @@ def test_evaluation_reports_metrics_and_extends_the_model_card(killed_and_resume
     report_path = tmp_path / "eval.json"
     script("training/evaluate_romannet.py").main(["--weights", str(out / "romannet.safetensors"), "--task", "clutter", "--num-objects", "2",
                        "--object-set", "cubes", "--runs", "1", "--max-actions", "2", "--out", str(report_path),
-                       "--card"])
+                       "--card", "--avoid-repeated-failures"])
     report = json.loads(report_path.read_text())
+    assert report["avoid_repeated_failures"] is True
     metrics = report["results"]["clutter"]
     assert metrics["runs"] == 1 and 1 <= metrics["actions"] <= 2
     assert set(metrics) >= {"completion_rate", "pick_success", "action_efficiency"}
