@@ -30,7 +30,8 @@ class EjectionGuard:
         self._plant = plant
         self._bodies = list(bodies)
         # A free body's generalized velocities are w_WB then v_WB, both expressed in the world.
-        self._starts = np.array([b.floating_velocities_start_in_v() for b in self._bodies], dtype=int)
+        starts = np.array([b.floating_velocities_start_in_v() for b in self._bodies], dtype=int)
+        self._v_index = starts[:, None] + np.arange(6)
         self.max_speed, self.max_spin = max_speed, max_spin
 
     def install(self, simulator) -> None:
@@ -38,12 +39,11 @@ class EjectionGuard:
         simulator.set_monitor(self._monitor)
 
     def too_fast(self, plant_context) -> np.ndarray:
-        """Per watched body: it is unlocked and faster than the limits (or its velocity is not finite)."""
-        v = self._plant.GetVelocities(plant_context)
-        w_WB = np.stack([v[s:s + 3] for s in self._starts])
-        v_WB = np.stack([v[s + 3:s + 6] for s in self._starts])
-        fast = ~((np.linalg.norm(v_WB, axis=1) <= self.max_speed) & (np.linalg.norm(w_WB, axis=1) <= self.max_spin))
-        return fast & ~np.array([b.is_locked(plant_context) for b in self._bodies])
+        """Per watched body: faster than the limits, or its velocity is not finite (a locked body's
+        velocity is zero: Drake zeroes it on Lock)."""
+        V = self._plant.GetVelocities(plant_context)[self._v_index]
+        w_WB, v_WB = V[:, :3], V[:, 3:]
+        return ~((np.linalg.norm(v_WB, axis=1) <= self.max_speed) & (np.linalg.norm(w_WB, axis=1) <= self.max_spin))
 
     def ejected(self, root_context) -> list[int]:
         """Indices (into `bodies`) of the bodies over the limits now."""

@@ -3,10 +3,9 @@ body is faster than its limits, says which body, and leaves slow and locked bodi
 
 import numpy as np
 import pytest
-from pydrake.geometry import Box
 from pydrake.math import RigidTransform
 from pydrake.multibody.math import SpatialVelocity
-from pydrake.multibody.plant import AddMultibodyPlantSceneGraph, CoulombFriction
+from pydrake.multibody.plant import AddMultibodyPlantSceneGraph
 from pydrake.multibody.tree import SpatialInertia
 from pydrake.systems.analysis import Simulator
 from pydrake.systems.framework import DiagramBuilder
@@ -17,14 +16,12 @@ STEP = 0.008
 
 
 def _two_boxes():
-    """A plant with two free 5 cm boxes in free fall (no contact), its simulator and the guard."""
+    """A plant with two free 5 cm boxes in free fall (no geometry), its simulator and the guard."""
     builder = DiagramBuilder()
     plant, _ = AddMultibodyPlantSceneGraph(builder, time_step=STEP)
     bodies = []
     for name in ("a", "b"):
-        body = plant.AddRigidBody(name, SpatialInertia.SolidBoxWithMass(0.1, 0.05, 0.05, 0.05))
-        plant.RegisterCollisionGeometry(body, RigidTransform(), Box(0.05, 0.05, 0.05), name, CoulombFriction(0.5, 0.5))
-        bodies.append(body)
+        bodies.append(plant.AddRigidBody(name, SpatialInertia.SolidBoxWithMass(0.1, 0.05, 0.05, 0.05)))
     plant.Finalize()
     diagram = builder.Build()
     simulator = Simulator(diagram)
