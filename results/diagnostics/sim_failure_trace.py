@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import argparse
 import collections
+import math
 import os
 from pathlib import Path
 
@@ -68,10 +69,9 @@ def main() -> None:
         return EventStatus.Succeeded()
 
     guard = env._guard  # the env installs its ejection guard for every primitive: trace alongside it
-    if args.without_guard:
-        guard.install = lambda simulator: simulator.set_monitor(monitor)
-    else:
-        guard.install = lambda simulator: simulator.set_monitor(lambda c: (monitor(c), guard._monitor(c))[1])
+    if args.without_guard:  # limits no finite velocity passes: the env parks nothing, Drake raises as before
+        guard.max_speed = guard.max_spin = math.inf
+    guard.install = lambda simulator: simulator.set_monitor(lambda c: (monitor(c), guard._monitor(c))[1])
     obs, info = env.reset(seed=episode_seed(args.seed, args.run, EVAL_STREAM))
     prev_q, done, step = None, False, 0
     while not done:
