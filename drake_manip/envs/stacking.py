@@ -1,8 +1,9 @@
 """Block stacking (REFERENCE §6): build a stack of `goal_height` cubes from 10 on the table.
 
 Cubes (5 cm) are dropped at random over the workspace. Progress P is the stack height measured from
-the depth heightmap over the goal height (`stack_height_from_depth`, clipped to 1); a place
-succeeds when that height grew, and a step that lowers it is flagged as a progress reversal. The
+the depth heightmap over the goal height (`stacking_progress`; a level counts only with a flat top
+seen at its height, so a cube left leaning on another earns nothing); a place succeeds when that
+height grew, and a step that lowers it is flagged as a progress reversal. The
 task is done when the ground-truth stack (`stack_height` of the cubes not in the gripper) reaches
 the goal; `info` reports both heights.
 """
@@ -13,6 +14,7 @@ import numpy as np
 
 from drake_manip.envs.base import PrimitiveEnv, Transition, task_scenario
 from drake_manip.evaluation.success import stack_height, stack_height_from_depth
+from drake_manip.rl.reward import stacking_progress
 from drake_manip.scenario import Scenario
 
 BLOCK_SIZE = 0.05       # m, the edge of the "cubes" object set
@@ -35,7 +37,7 @@ class BlockStacking(PrimitiveEnv):
                          max_actions=max_actions or ACTIONS_PER_LEVEL * (goal_height - 1), **kwargs)
 
     def _height_from_depth(self, depth_hm: np.ndarray) -> int:
-        return stack_height_from_depth(depth_hm, BLOCK_SIZE)
+        return stack_height_from_depth(depth_hm, BLOCK_SIZE, self.obs_workspace.resolution)
 
     def _true_height(self) -> int:
         """Ground truth: the tallest column of cubes in play, not counting a cube in the gripper."""
@@ -45,7 +47,7 @@ class BlockStacking(PrimitiveEnv):
         return stack_height(p_WO, BLOCK_SIZE, self.obs_workspace.z_table) if len(p_WO) else 0
 
     def _progress(self, depth_hm: np.ndarray) -> float:
-        return min(self._height_from_depth(depth_hm) / self.goal_height, 1.0)
+        return stacking_progress(depth_hm, BLOCK_SIZE, self.obs_workspace.resolution, self.goal_height)
 
     def _place_success(self, t: Transition, depth_before: np.ndarray, depth_after: np.ndarray) -> bool:
         return self._height_from_depth(depth_after) > self._height_from_depth(depth_before)

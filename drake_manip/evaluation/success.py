@@ -65,15 +65,21 @@ def heightmap_changed(before: np.ndarray, after: np.ndarray, *, min_cells: int =
     return bool(np.count_nonzero(np.abs(after - before) > min_delta) > min_cells)
 
 
-def stack_height_from_depth(depth_heightmap: np.ndarray, block_size: float, *, min_cells: int = 20) -> int:
-    """Observable: blocks in the tallest stack, from the heights of a depth heightmap.
+def stack_height_from_depth(depth_heightmap: np.ndarray, block_size: float, cell_size: float, *,
+                            face_fraction: float = 0.5) -> int:
+    """Observable: blocks in the tallest stack, from the heights of a depth heightmap (metres above
+    the table, cells `cell_size` metres square).
 
-    The tallest level counts only if at least `min_cells` cells reach it, so a few noisy cells
-    cannot add a block.
+    Level k counts when a flat top is seen there: at least `face_fraction` of a block's face in cells
+    within a quarter block of k blocks high. A corner reaching that high does not count, so a block
+    left leaning against another (a tilted face spans a band of heights) does not add a level.
     """
     if depth_heightmap.ndim != 2:
         raise ValueError(f"expected a 2-D depth heightmap, got shape {depth_heightmap.shape}")
-    heights = np.sort(np.nan_to_num(depth_heightmap, nan=0.0).ravel())[::-1]
-    if heights.size < min_cells:
-        return 0
-    return int(np.floor(heights[min_cells - 1] / block_size + 0.25))
+    heights = np.nan_to_num(depth_heightmap, nan=0.0).ravel() / block_size
+    levels = np.round(heights)
+    flat = np.abs(heights - levels) <= 0.25
+    counts = np.bincount(levels[flat & (levels >= 1)].astype(int))
+    min_cells = face_fraction * (block_size / cell_size) ** 2
+    seen = np.flatnonzero(counts >= min_cells)
+    return int(seen[-1]) if seen.size else 0

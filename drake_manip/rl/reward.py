@@ -88,11 +88,12 @@ def clutter_progress(initial_depth: np.ndarray, depth: np.ndarray, *, min_height
     return float(np.clip(1.0 - np.count_nonzero(depth > min_height) / occupied_at_start, 0.0, 1.0))
 
 
-def stacking_progress(depth: np.ndarray, block_size: float, goal_height: int) -> float:
-    """Stacking progress: blocks in the tallest stack seen in the depth heightmap / goal height, capped at 1."""
+def stacking_progress(depth: np.ndarray, block_size: float, cell_size: float, goal_height: int) -> float:
+    """Stacking progress: blocks in the tallest stack seen in the depth heightmap (cells `cell_size`
+    metres square) / goal height, capped at 1."""
     if goal_height < 1:
         raise ValueError(f"goal_height must be at least 1 block, got {goal_height}")
-    return min(stack_height_from_depth(depth, block_size) / goal_height, 1.0)
+    return min(stack_height_from_depth(depth, block_size, cell_size) / goal_height, 1.0)
 
 
 def tpg_reward(outcome: Outcome) -> float:

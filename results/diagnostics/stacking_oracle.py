@@ -8,7 +8,12 @@ from ground truth and from depth, the place point's offset from the top cube's c
 place success and completion over the episodes: what a perfect pixel-and-angle choice gets.
 
     python results/diagnostics/stacking_oracle.py [--episodes 5] [--goal-height 4] [--seed 0] \
-        [--place-fingertip-height 0.02]
+        [--place-fingertip-height 0.02] [--weights FILE]
+
+`--weights` plays the greedy RoManNet policy of those weights instead (the evaluation's policy and
+episode seeds) and prints the same offsets of its places from the tallest column's top cube, and
+the angle it placed at against that cube's yaw: whether a learner's failed place missed the stack
+or landed on it and fell.
 
 `--place-fingertip-height` overrides `planning.PLACE_FINGERTIP_HEIGHT` (where a place stops the
 fingertips above the surface) for this process, to see whether the place height is what fails.
@@ -19,16 +24,20 @@ from __future__ import annotations
 import argparse
 import math
 import os
+from pathlib import Path
 
 os.environ.setdefault("DRAKE_ALLOW_NETWORK", "none")
 
 import numpy as np
+import torch
 
 from drake_manip import planning
 from drake_manip.envs import BlockStacking
 from drake_manip.envs.stacking import BLOCK_SIZE
 from drake_manip.evaluation.success import stack_columns
-from drake_manip.rl.training import EVAL_STREAM, angle_bin, episode_seed
+from drake_manip.models.romannet import load_romannet
+from drake_manip.rl.agent import Agent
+from drake_manip.rl.training import EVAL_STREAM, act_and_step, angle_bin, episode_seed, next_prev_q
 
 
 def cube_yaws(env: BlockStacking) -> np.ndarray:
@@ -44,13 +53,23 @@ def action_at(env: BlockStacking, primitive: int, p_W: np.ndarray, yaw: float) -
     return [primitive, int(row), int(col), angle_bin(name, yaw, env.n_angles)]
 
 
+def yaw_error(theta: float, yaw: float) -> float:
+    """|θ − yaw| in degrees, folded by a cube's quarter-turn symmetry into [0, 45]."""
+    d = math.degrees(theta - yaw) % 90.0
+    return min(d, 90.0 - d)
+
+
 def main() -> None:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--episodes", type=int, default=5)
     p.add_argument("--goal-height", type=int, default=4)
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--place-fingertip-height", type=float, default=planning.PLACE_FINGERTIP_HEIGHT)
+    p.add_argument("--weights", type=Path, help="play these RoManNet weights greedily instead of the oracle")
     args = p.parse_args()
+    torch.set_num_threads(1)
+    agent = Agent(load_romannet(args.weights, None), None) if args.weights else None
+    print(f"policy: {args.weights or 'oracle'}")
     planning.PLACE_FINGERTIP_HEIGHT = args.place_fingertip_height
     print(f"place fingertip height {args.place_fingertip_height} m")
     env = BlockStacking(args.goal_height, 10)
@@ -58,7 +77,7 @@ def main() -> None:
     places = place_successes = completed = failed_simulations = 0
     for episode in range(args.episodes):
         obs, info = env.reset(seed=episode_seed(args.seed, episode, EVAL_STREAM))
-        done = False
+        done, prev_q = False, None
         while not done:
             p_WO, yaws = env._positions(), cube_yaws(env)
             held = env._held()
@@ -68,17 +87,19 @@ def main() -> None:
             centre = env.obs_workspace.center_of(112, 112)
             target = max(in_play, key=lambda c: (len(c), -np.linalg.norm(p_WO[c[0], :2] - centre)))
             others = [c[-1] for c in in_play if c is not target and len(c) == 1]
-            if not held and not others:
+            if agent is None and not held and not others:
                 print(f"episode {episode}: no loose cube left in the workspace", flush=True)
                 break
-            if held:
-                top = target[-1]
-                action = action_at(env, 2, p_WO[top], yaws[top])
-            else:
-                cube = min(others, key=lambda i: np.linalg.norm(p_WO[i, :2] - p_WO[target[0], :2]))
-                action = action_at(env, 1, p_WO[cube], yaws[cube])
             try:
-                obs, _, terminated, truncated, info = env.step(action)
+                if agent is not None:
+                    action, obs, terminated, truncated, info = act_and_step(env, agent, obs, info, prev_q)
+                    prev_q = next_prev_q(agent, action)
+                elif held:
+                    top = target[-1]
+                    obs, _, terminated, truncated, info = env.step(action_at(env, 2, p_WO[top], yaws[top]))
+                else:
+                    cube = min(others, key=lambda i: np.linalg.norm(p_WO[i, :2] - p_WO[target[0], :2]))
+                    obs, _, terminated, truncated, info = env.step(action_at(env, 1, p_WO[cube], yaws[cube]))
             except RuntimeError as error:  # Drake's contact solve diverged: the episode is lost
                 print(f"episode {episode}: simulation failed ({str(error)[:90]})", flush=True)
                 failed_simulations += 1
@@ -93,7 +114,8 @@ def main() -> None:
                 places += 1
                 place_successes += info["success"]
                 offset = np.linalg.norm(np.array(info["p_W"][:2]) - p_WO[target[-1], :2])
-                line += f" place {1000 * offset:.1f} mm from the top cube's centre, yaw {math.degrees(yaws[target[-1]]):.0f}°"
+                line += (f" place {1000 * offset:.1f} mm from the top cube's centre (column of {len(target)}), "
+                         f"angle off by {yaw_error(info['theta'], yaws[target[-1]]):.0f}°")
             print(line, flush=True)
         if done:
             completed += info["done_reason"] == "task_done"

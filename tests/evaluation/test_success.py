@@ -13,6 +13,7 @@ from drake_manip.evaluation.success import (
 )
 from drake_manip.scenario import BinConfig
 
+CELL = 0.002  # m, the heightmaps' cell size
 B = 0.05
 
 
@@ -56,7 +57,18 @@ def test_heightmap_change_threshold_is_300_cells_over_1cm():
 
 def test_stack_height_from_depth_ignores_a_few_noisy_cells():
     hm = np.zeros((224, 224), np.float32)
-    hm[100:125, 100:125] = 2 * B
+    hm[100:125, 100:125] = 2 * B  # the top face of a second 5 cm block, 2 mm cells
     hm[0, :5] = 0.4
-    assert stack_height_from_depth(hm, B) == 2
-    assert stack_height_from_depth(np.zeros((224, 224)), B) == 0
+    assert stack_height_from_depth(hm, B, CELL) == 2
+    assert stack_height_from_depth(np.zeros((224, 224)), B, CELL) == 0
+
+
+def test_a_block_leaning_on_another_adds_no_level_but_a_flat_one_offset_by_a_centimetre_does():
+    hm = np.zeros((224, 224), np.float32)
+    hm[100:125, 100:125] = B  # a block on the table
+    # a second one leaning on it, its top face a ramp from the table's block height up to 10.5 cm
+    hm[100:125, 125:155] = np.linspace(B, 2.1 * B, 30)[None, :]
+    assert stack_height_from_depth(hm, B, CELL) == 1
+    hm[100:125, 125:155] = 0
+    hm[105:130, 105:130] = 2 * B + 0.003  # resting flat on it, 1 cm off its centre, 3 mm high
+    assert stack_height_from_depth(hm, B, CELL) == 2

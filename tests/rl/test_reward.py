@@ -54,12 +54,13 @@ def test_clutter_progress_counts_cleared_area_not_moved_objects():
 
 
 def test_stacking_progress_is_stack_height_over_goal_capped_at_one():
-    depth = np.zeros(SHAPE, np.float32)
-    depth[20:40, 20:40] = 0.05  # one 5 cm block
-    depth[25:35, 25:35] = 0.10  # a second on top
-    assert stacking_progress(depth, 0.05, 4) == pytest.approx(0.5)
-    assert stacking_progress(depth, 0.05, 2) == 1.0
-    assert stacking_progress(depth, 0.05, 1) == 1.0
+    depth = np.zeros(SHAPE, np.float32)  # 2 mm cells
+    depth[20:45, 20:45] = 0.10  # a 5 cm block seen on top of another
+    assert stacking_progress(depth, 0.05, 0.002, 4) == pytest.approx(0.5)
+    assert stacking_progress(depth, 0.05, 0.002, 2) == 1.0
+    assert stacking_progress(depth, 0.05, 0.002, 1) == 1.0
+    with pytest.raises(ValueError, match="goal_height"):
+        stacking_progress(depth, 0.05, 0.002, 0)
 
 
 def test_gaussian_is_twice_as_long_along_the_gripper_as_across():
