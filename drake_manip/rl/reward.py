@@ -30,8 +30,6 @@ from drake_manip.evaluation.success import stack_height_from_depth
 
 #: W(Φ): pushes only prepare the scene, so they earn a fifth of a pick's or a place's reward.
 PRIMITIVE_WEIGHTS = {"push": 0.2, "pick": 1.0, "place": 1.0}
-#: A heightmap cell higher than this (metres) is occupied by an object.
-OCCUPIED_HEIGHT = 0.01
 
 
 @dataclass(frozen=True)
@@ -70,22 +68,6 @@ class GaussianSpread:
     def sigma_along(self) -> float:
         """σ along the gripper direction θ (the x axis of G)."""
         return self.ratio * self.sigma_across
-
-
-def clutter_progress(initial_depth: np.ndarray, depth: np.ndarray, *, min_height: float = OCCUPIED_HEIGHT) -> float:
-    """Clutter-removal progress: the fraction of the initially occupied area that is now clear,
-    ``1 − |occupied now| / |occupied at the start|`` clipped to [0, 1].
-
-    Areas, not cell identities: pushing an object onto empty table clears its old cells but
-    occupies as many new ones, so it is no progress; removing the object is.
-    """
-    initial_depth, depth = np.asarray(initial_depth), np.asarray(depth)
-    if initial_depth.shape != depth.shape or depth.ndim != 2:
-        raise ValueError(f"expected two depth heightmaps of one H×W shape, got {initial_depth.shape} and {depth.shape}")
-    occupied_at_start = np.count_nonzero(initial_depth > min_height)
-    if occupied_at_start == 0:
-        raise ValueError(f"the initial heightmap has no cell above {min_height} m: there is no clutter to remove")
-    return float(np.clip(1.0 - np.count_nonzero(depth > min_height) / occupied_at_start, 0.0, 1.0))
 
 
 def stacking_progress(depth: np.ndarray, block_size: float, cell_size: float, goal_height: int) -> float:

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from drake_manip.rl.reward import (
-    GaussianSpread, Outcome, baseline_reward, clutter_progress, gaussian_spread, stacking_progress, tpg_reward,
+    GaussianSpread, Outcome, baseline_reward, gaussian_spread, stacking_progress, tpg_reward,
     tpg_reward_map,
 )
 
@@ -34,23 +34,6 @@ def test_outcome_is_validated():
         Outcome("grasp", True, 0.0, 0.0)
     with pytest.raises(ValueError, match=r"progress_after must be in \[0, 1\], got 1.5"):
         Outcome("pick", True, 0.0, 1.5)
-
-
-def test_clutter_progress_counts_cleared_area_not_moved_objects():
-    start = np.zeros(SHAPE, np.float32)
-    start[10:20, 10:20] = 0.05  # 100 cells
-    start[40:50, 40:50] = 0.03  # 100 cells
-    pushed = np.zeros(SHAPE, np.float32)
-    pushed[10:20, 25:35] = 0.05  # moved, same area
-    pushed[40:50, 40:50] = 0.03
-    picked = pushed.copy()
-    picked[10:20, 25:35] = 0.0
-    assert clutter_progress(start, start) == 0.0
-    assert clutter_progress(start, pushed) == 0.0
-    assert clutter_progress(start, picked) == pytest.approx(0.5)
-    assert clutter_progress(start, np.zeros(SHAPE)) == 1.0
-    with pytest.raises(ValueError, match="no clutter"):
-        clutter_progress(np.zeros(SHAPE), picked)
 
 
 def test_stacking_progress_is_stack_height_over_goal_capped_at_one():
