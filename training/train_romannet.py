@@ -38,7 +38,7 @@ from drake_manip.checkpoint import load_checkpoint  # noqa: E402
 from drake_manip.parallel import RAY_HINT  # noqa: E402
 from drake_manip.rl.actors import SYNC_EVERY, ActorPool  # noqa: E402
 from drake_manip.rl.training import (  # noqa: E402
-    CHECKPOINT, EXPLORATIONS, NETWORKS, REWARDS, TASKS, TrainConfig, Trainer, stored_config,
+    ANGLE_HEADS, CHECKPOINT, EXPLORATIONS, NETWORKS, REWARDS, TASKS, TrainConfig, Trainer, stored_config,
 )
 
 #: Flags that set TrainConfig fields (same names); given with --resume they must match the stored run.
@@ -81,6 +81,9 @@ def parse_args(argv=None) -> argparse.Namespace:
     p.add_argument("--angle-exploration", type=float,
                    help=f"probability of a uniformly drawn angle on a greedy action (default "
                         f"{TrainConfig.angle_exploration}; runs saved before it existed used 0)")
+    p.add_argument("--angle-head", choices=ANGLE_HEADS,
+                   help="'regression': an angle map per net, as the dissertation (default); 'bins': a Q map "
+                        "per angle bin")
     args = p.parse_args(argv)
     if args.actors is None and args.ray_address is not None:
         p.error("--ray-address needs --actors")

@@ -10,6 +10,13 @@ encoding is π-periodic, so training θ trains its 180°-opposite too, as the di
 and m = 1 for push, which moves 10 cm *along* θ, so θ and θ + π are different pushes. θ is
 measured in the heightmap from +col (world +x) towards +row (world +y); see :func:`decode_angle`.
 
+``angle_bins`` K > 0 replaces the angle head by a Q map per angle bin (``B×K×H×W``, bin k at
+θ = k·period/K, period π for pick and place and 2π for push), as the public code's rotated
+heightmaps give a Q map per rotation. A regression head learns the mean of the angles that
+worked; where several did (a cube grasps at ψ and ψ + 90°, whose (cos 2θ, sin 2θ) are opposite)
+that mean is no grasp at all, and failures teach it nothing. A Q per bin holds every mode, and a
+failed angle lowers its own bin's Q.
+
 The "lightweight" variant is GR-ConvNet's encoder and decoder (built by
 :class:`~drake_manip.models.grconvnet.GRConvNet`, so the layer table lives in one place) with
 fewer filters and residual blocks and two heads (Q, angle) instead of four.
@@ -37,14 +44,22 @@ DEPTH_SCALE = 0.1
 #: Value of the ``format`` metadata field of RoManNet weight files.
 FORMAT = "drake_manip.romannet"
 _ARCHITECTURE = {"channels": int, "blocks": int, "version": int, "input_size": int,
-                 "pac": lambda s: {"True": True, "False": False}[s]}
+                 "pac": lambda s: {"True": True, "False": False}[s], "angle_bins": int}
+#: Architecture fields added after weights were saved without them: what those weights used.
+_LEGACY_ARCHITECTURE = {"angle_bins": "0"}
 
 
 class PrimitiveMaps(NamedTuple):
-    """One net's output: Q ``B×1×H×W`` and the angle encoding (cos mθ, sin mθ) ``B×2×H×W``."""
+    """One net's output: Q ``B×1×H×W`` and the angle encoding (cos mθ, sin mθ) ``B×2×H×W``; or,
+    for a net with angle bins, Q ``B×K×H×W`` (one map per bin) and no angle map."""
 
     q: torch.Tensor
-    angle: torch.Tensor
+    angle: torch.Tensor | None
+
+    @property
+    def value(self) -> torch.Tensor:
+        """``B×1×H×W``: each pixel's Q at its best angle (the Q map itself without angle bins)."""
+        return self.q if self.angle is not None else self.q.amax(dim=1, keepdim=True)
 
 
 def heightmap_to_tensor(color: np.ndarray, depth: np.ndarray) -> torch.Tensor:
@@ -77,6 +92,22 @@ def decode_angle(angle: torch.Tensor, primitive: str) -> torch.Tensor:
     return torch.atan2(angle[..., 1, :, :], angle[..., 0, :, :]) / m
 
 
+def angle_period(primitive: str) -> float:
+    """The turn after which a primitive's θ repeats: π for pick and place, 2π for push."""
+    return 2 * np.pi / ANGLE_MULTIPLE[primitive]
+
+
+def bin_angle(primitive: str, k: int, bins: int) -> float:
+    """θ (rad) of angle bin ``k`` of ``bins`` over the primitive's period."""
+    return float(k) * angle_period(primitive) / bins
+
+
+def angle_bin(primitive: str, theta: float, bins: int) -> int:
+    """The bin of ``bins`` nearest θ (rad), the inverse of :func:`bin_angle`."""
+    period = angle_period(primitive)
+    return int(round((theta % period) / (period / bins))) % bins
+
+
 def encode_angle(theta: torch.Tensor, primitive: str) -> torch.Tensor:
     """(cos mθ, sin mθ) stacked on a new axis -1: the label of an executed angle θ."""
     m = ANGLE_MULTIPLE[primitive]
@@ -84,21 +115,24 @@ def encode_angle(theta: torch.Tensor, primitive: str) -> torch.Tensor:
 
 
 class PrimitiveNet(nn.Module):
-    """A lightweight GR-ConvNet: encoder, ``blocks`` residual blocks, decoder, a Q and an angle head."""
+    """A lightweight GR-ConvNet: encoder, ``blocks`` residual blocks, decoder, and a Q and an angle
+    head, or (``angle_bins`` K > 0) one Q head of K maps."""
 
-    def __init__(self, in_channels: int, channels: int, blocks: int, version: int):
+    def __init__(self, in_channels: int, channels: int, blocks: int, version: int, angle_bins: int = 0):
         super().__init__()
         if not 1 <= blocks <= RESIDUAL_BLOCKS:
             raise ValueError(f"blocks must be in [1, {RESIDUAL_BLOCKS}] (GR-ConvNet's residual stage), got {blocks}")
+        if angle_bins < 0:
+            raise ValueError(f"angle_bins must be 0 (an angle head) or a positive bin count, got {angle_bins}")
         # Dropout 0: dropout noise in Q would leak into the bootstrapped targets.
         base = GRConvNet(in_channels=in_channels, channels=channels, version=version, dropout=0.0)
         self.features = nn.Sequential(base.encoder, base.residual[:blocks], base.decoder)
-        self.q_head = nn.Conv2d(channels, 1, 2)
-        self.angle_head = nn.Conv2d(channels, 2, 2)
+        self.q_head = nn.Conv2d(channels, angle_bins or 1, 2)
+        self.angle_head = None if angle_bins else nn.Conv2d(channels, 2, 2)
 
     def forward(self, x: torch.Tensor) -> PrimitiveMaps:
         features = self.features(x)
-        return PrimitiveMaps(self.q_head(features), self.angle_head(features))
+        return PrimitiveMaps(self.q_head(features), None if self.angle_head is None else self.angle_head(features))
 
 
 class RoManNet(nn.Module):
@@ -107,24 +141,26 @@ class RoManNet(nn.Module):
     ``channels`` (k) and ``blocks`` (residual blocks) set how light each net is; ``version`` picks
     GR-ConvNet's activation (1: ReLU, 2: Mish). ``input_size`` is the side of the square heightmap:
     224 for the task; GR-ConvNet's layers give same-size maps for any multiple of 4, which lets
-    tests learn on small maps.
+    tests learn on small maps. ``angle_bins`` 0 gives each net an angle head (the dissertation's
+    form); K > 0 a Q map per angle bin instead (module docstring).
     """
 
     def __init__(self, channels: int = 16, pac: bool = False, *, blocks: int = 2, version: int = 2,
-                 input_size: int = INPUT_SIZE):
+                 input_size: int = INPUT_SIZE, angle_bins: int = 0):
         super().__init__()
         if not (isinstance(input_size, int) and input_size >= 8 and input_size % 4 == 0):
             raise ValueError(f"input_size must be a multiple of 4 (at least 8), got {input_size!r}")
         self.channels, self.pac, self.blocks, self.version = channels, bool(pac), blocks, version
-        self.input_size = input_size
+        self.input_size, self.angle_bins = input_size, angle_bins
         in_channels = 5 if self.pac else 4
-        self.nets = nn.ModuleDict({p: PrimitiveNet(in_channels, channels, blocks, version) for p in PRIMITIVES})
+        self.nets = nn.ModuleDict({p: PrimitiveNet(in_channels, channels, blocks, version, angle_bins)
+                                   for p in PRIMITIVES})
 
     @property
     def config(self) -> dict[str, int | bool]:
         """Constructor arguments that rebuild this architecture (stored with saved weights)."""
         return {"channels": self.channels, "blocks": self.blocks, "version": self.version,
-                "input_size": self.input_size, "pac": self.pac}
+                "input_size": self.input_size, "pac": self.pac, "angle_bins": self.angle_bins}
 
     def inputs(self, obs: torch.Tensor, prev_q: torch.Tensor | None = None) -> torch.Tensor:
         """The checked net input: ``obs`` (B×4×S×S, S = input_size), plus ``prev_q`` (B×1×S×S, zeros
@@ -187,8 +223,9 @@ def stack_mask(mask, shape: tuple[int, int]) -> torch.Tensor:
 
 def best_action(outputs: Mapping[str, PrimitiveMaps], mask=None) -> BestAction:
     """Argmax over the three Q maps of one observation (batch 1), restricted to ``mask``
-    (see :func:`stack_mask`); θ is read from the chosen net's angle map at the chosen pixel."""
-    q = torch.stack([outputs[p].q for p in PRIMITIVES]).detach()
+    (see :func:`stack_mask`); θ is read from the chosen net's angle map at the chosen pixel, or
+    is the best bin's angle for a net with angle bins."""
+    q = torch.stack([outputs[p].value for p in PRIMITIVES]).detach()
     if q.shape[1:3] != (1, 1):
         raise ValueError(f"best_action expects outputs of one observation (B×1×H×W with B = 1), got {tuple(q.shape[1:])}")
     q = q[:, 0, 0].cpu()
@@ -198,8 +235,12 @@ def best_action(outputs: Mapping[str, PrimitiveMaps], mask=None) -> BestAction:
     index = int(torch.where(allowed, q, -torch.inf).argmax())
     p, row, col = np.unravel_index(index, tuple(q.shape))
     primitive = PRIMITIVES[p]
-    theta = decode_angle(outputs[primitive].angle[0, :, row : row + 1, col : col + 1].detach().cpu(), primitive)
-    return BestAction(primitive, int(row), int(col), float(theta), float(q[p, row, col]))
+    maps = outputs[primitive]
+    if maps.angle is None:
+        theta = bin_angle(primitive, int(maps.q[0, :, row, col].argmax()), maps.q.shape[1])
+    else:
+        theta = float(decode_angle(maps.angle[0, :, row : row + 1, col : col + 1].detach().cpu(), primitive))
+    return BestAction(primitive, int(row), int(col), theta, float(q[p, row, col]))
 
 
 def save_romannet(model: RoManNet, path: str | os.PathLike, metadata: Mapping[str, str] | None = None) -> Path:
@@ -216,6 +257,7 @@ def load_romannet(path: str | os.PathLike, device: str | torch.device | None = N
     metadata, tensors = read_safetensors(path)
     if metadata.get("format") != FORMAT:
         raise WeightsError(f"{path}: metadata format is {metadata.get('format')!r}, expected {FORMAT!r}")
+    metadata = {**_LEGACY_ARCHITECTURE, **metadata}
     try:
         model = RoManNet(**{k: parse(metadata[k]) for k, parse in _ARCHITECTURE.items()})
     except (KeyError, ValueError) as exc:

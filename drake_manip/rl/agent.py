@@ -20,6 +20,9 @@ pixel and 0 elsewhere. Angle: when the reward is positive, a Huber loss pulls th
 towards the executed angle's (cos mθ, sin mθ) under the same weights; for pick and place m = 2, so
 θ and its 180°-opposite θ + π get the same label: the opposite orientation is trained by
 construction. A failure says nothing about which angle would have worked, so it trains only Q.
+A net with angle bins has no angle head: the loss runs through the executed bin's Q map, the label
+spread over the neighbouring bins by :func:`~drake_manip.rl.reward.angle_spread` (one bin only for
+the baseline reward), so a failure lowers the Q of the angle that failed.
 Per-transition losses are scaled by the replay's importance weights and averaged; SGD with
 lr 1e-4, momentum 0.9, weight decay 2e-5.
 """
@@ -36,10 +39,11 @@ import torch
 import torch.nn.functional as F
 
 from drake_manip.models.romannet import (
-    ANGLE_MULTIPLE, PRIMITIVES, RoManNet, best_action, encode_angle, heightmap_to_tensor, stack_mask,
+    ANGLE_MULTIPLE, PRIMITIVES, PrimitiveMaps, RoManNet, angle_bin, best_action, encode_angle, heightmap_to_tensor,
+    stack_mask,
 )
 from drake_manip.rl.replay import Batch
-from drake_manip.rl.reward import GaussianSpread, gaussian_spread
+from drake_manip.rl.reward import GaussianSpread, angle_spread, gaussian_spread
 
 GAMMA = 0.5
 LEARNING_RATE = 1e-4
@@ -94,6 +98,12 @@ def _draw_angle(primitive: str, rng: np.random.Generator) -> float:
     """θ uniform over the primitive's distinct angles (pick and place repeat every π)."""
     half_range = math.pi / ANGLE_MULTIPLE[primitive]
     return float(rng.uniform(-half_range, half_range))
+
+
+def _q_at(maps: PrimitiveMaps, primitive: str, row: int, col: int, theta: float) -> float:
+    """One observation's Q for acting at (row, col) with angle θ (its bin's Q with angle bins)."""
+    channel = 0 if maps.angle is not None else angle_bin(primitive, theta, maps.q.shape[1])
+    return float(maps.q[0, channel, row, col])
 
 
 class Agent:
@@ -152,12 +162,13 @@ class Agent:
             p, row, col = np.unravel_index(candidates[rng.integers(candidates.size)], (len(PRIMITIVES), *x.shape[-2:]))
             primitive = PRIMITIVES[p]
             theta = _draw_angle(primitive, rng)
-            q = float(outputs[primitive].q[0, 0, row, col])
+            q = _q_at(outputs[primitive], primitive, row, col, theta)
         else:
             primitive, row, col, theta, q = best_action(outputs, mask)
             if angle_rate > 0 and rng.random() < angle_rate:
                 theta, angle_explored = _draw_angle(primitive, rng), True
-        q_map = outputs[primitive].q[0, 0].cpu().numpy()
+                q = _q_at(outputs[primitive], primitive, row, col, theta)
+        q_map = outputs[primitive].value[0, 0].cpu().numpy()
         return Action(primitive, int(row), int(col), theta, q, explored, q_map, angle_explored)
 
     def _label_weights(self, batch: Batch) -> torch.Tensor:
@@ -170,6 +181,18 @@ class Agent:
             else:
                 maps[i] = gaussian_spread(row, col, theta, shape, self.spread)
         return torch.from_numpy(maps).to(self.device)
+
+    def _bin_weights(self, primitive: str, theta: torch.Tensor, bins: int) -> tuple[torch.Tensor, torch.Tensor]:
+        """Each transition's executed angle bin (B) and the label's weights over the bins (B×K):
+        :func:`angle_spread` around it, or that bin alone for the baseline reward."""
+        executed = [angle_bin(primitive, t, bins) for t in theta.tolist()]
+        weights = np.zeros((len(executed), bins), np.float32)
+        for i, k in enumerate(executed):
+            if self.spread is None:
+                weights[i, k] = 1.0
+            else:
+                weights[i] = angle_spread(k, bins, self.spread)
+        return torch.as_tensor(executed, device=self.device), torch.from_numpy(weights).to(self.device)
 
     def targets(self, batch: Batch, obs: torch.Tensor, prev_q: torch.Tensor | None) -> torch.Tensor:
         """E for every transition of ``batch`` from the current network (eval mode, no gradients);
@@ -189,7 +212,7 @@ class Agent:
                     for p in executed.unique().tolist():
                         rows = (executed == p).nonzero().flatten()
                         taken = bootstrap[rows]
-                        next_prev[rows] = self.model.forward_primitive(PRIMITIVES[p], obs[taken], prev_q[taken]).q
+                        next_prev[rows] = self.model.forward_primitive(PRIMITIVES[p], obs[taken], prev_q[taken]).value
                 outputs = self.model(next_obs, next_prev)
                 next_max_q[bootstrap] = torch.stack([outputs[p].q.amax(dim=(1, 2, 3)) for p in PRIMITIVES]).amax(dim=0)
         return compute_target(reward, next_max_q, done, self.gamma)
@@ -217,13 +240,22 @@ class Agent:
             idx = (executed == p).nonzero().flatten()
             primitive = PRIMITIVES[p]
             maps = self.model.forward_primitive(primitive, obs[idx], None if prev_q is None else prev_q[idx])
-            q, w = maps.q[:, 0], weights[idx]
-            q_loss = (w * F.huber_loss(q, target[idx, None, None] * w, reduction="none")).sum(dim=(1, 2))
-            label = encode_angle(theta[idx], primitive)[:, :, None, None].expand_as(maps.angle)
-            angle_w = (w * positive[idx, None, None])[:, None]
-            angle_loss = (angle_w * F.huber_loss(maps.angle, label, reduction="none")).sum(dim=(1, 2, 3))
-            total = total + (importance[idx] * (q_loss + angle_loss)).sum()
-            td_errors[idx] = q.detach()[torch.arange(idx.numel(), device=self.device), rows[idx], cols[idx]] - target[idx]
+            n = torch.arange(idx.numel(), device=self.device)
+            if maps.angle is None:
+                k, over_bins = self._bin_weights(primitive, theta[idx], maps.q.shape[1])
+                w = weights[idx, None] * over_bins[:, :, None, None]
+                q_loss = (w * F.huber_loss(maps.q, target[idx, None, None, None] * w, reduction="none")).sum(dim=(1, 2, 3))
+                total = total + (importance[idx] * q_loss).sum()
+                q_executed = maps.q.detach()[n, k, rows[idx], cols[idx]]
+            else:
+                q, w = maps.q[:, 0], weights[idx]
+                q_loss = (w * F.huber_loss(q, target[idx, None, None] * w, reduction="none")).sum(dim=(1, 2))
+                label = encode_angle(theta[idx], primitive)[:, :, None, None].expand_as(maps.angle)
+                angle_w = (w * positive[idx, None, None])[:, None]
+                angle_loss = (angle_w * F.huber_loss(maps.angle, label, reduction="none")).sum(dim=(1, 2, 3))
+                total = total + (importance[idx] * (q_loss + angle_loss)).sum()
+                q_executed = q.detach()[n, rows[idx], cols[idx]]
+            td_errors[idx] = q_executed - target[idx]
         loss = total / len(target)
         loss.backward()
         self.optimizer.step()

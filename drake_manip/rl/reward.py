@@ -13,7 +13,10 @@ zero beyond ``truncate`` standard deviations. With a unit peak the max with the 
 met by construction: the label is R_tp at a (the max) and R_tp·G(p − a) ≤ R_tp around it. (A
 unit-sum kernel would leave neighbours only R_tp/(2π·σ_along·σ_across), about 2 % here, teaching the
 net that a pixel next to a successful action is nearly worthless.) The learner uses this map as
-the label of the Q map around the action pixel (see :mod:`drake_manip.rl.agent`).
+the label of the Q map around the action pixel (see :mod:`drake_manip.rl.agent`). For nets with
+a Q map per angle bin the label is spread over the neighbouring bins too, by a circular Gaussian
+of unit peak (:func:`angle_spread`): a grasp that worked at θ says as much about θ ± 11° as a
+pixel does about the pixel beside it.
 
 Pixel convention (:class:`drake_manip.camera.Workspace`): row ↔ world y, col ↔ world x, so the
 direction θ is the unit step (Δcol, Δrow) = (cos θ, sin θ).
@@ -53,15 +56,17 @@ class Outcome:
 
 @dataclass(frozen=True)
 class GaussianSpread:
-    """The TPG kernel G: σ across the gripper direction (pixels), σ_along/σ_across, and the cut-off
-    radius in standard deviations (Mahalanobis distance) beyond which G is 0."""
+    """The TPG kernel G: σ across the gripper direction (pixels), σ_along/σ_across, the cut-off
+    radius in standard deviations (Mahalanobis distance) beyond which G is 0, and σ over angle bins
+    (bins; for nets with a Q map per bin)."""
 
     sigma_across: float = 2.0
     ratio: float = 2.0
     truncate: float = 3.0
+    sigma_bins: float = 1.0
 
     def __post_init__(self) -> None:
-        if not (self.sigma_across > 0 and self.ratio > 0 and self.truncate > 0):
+        if not (self.sigma_across > 0 and self.ratio > 0 and self.truncate > 0 and self.sigma_bins > 0):
             raise ValueError(f"GaussianSpread fields must be positive, got {self}")
 
     @property
@@ -103,6 +108,16 @@ def gaussian_spread(row: int, col: int, theta: float, shape: tuple[int, int],
     across = (d_row * c - d_col * s) / spread.sigma_across
     d2 = along**2 + across**2
     return np.where(d2 <= spread.truncate**2, np.exp(-0.5 * d2), 0.0).astype(np.float32)
+
+
+def angle_spread(k: int, bins: int, spread: GaussianSpread = GaussianSpread()) -> np.ndarray:
+    """The label's weights over ``bins`` angle bins (float32): 1 at bin ``k``, a Gaussian of the
+    circular bin distance (bins wrap: the last neighbours the first), 0 beyond ``truncate`` σ."""
+    if not 0 <= k < bins:
+        raise ValueError(f"angle bin {k} lies outside 0..{bins - 1}")
+    distance = np.abs(np.arange(bins) - k)
+    distance = np.minimum(distance, bins - distance) / spread.sigma_bins
+    return np.where(distance <= spread.truncate, np.exp(-0.5 * distance**2), 0.0).astype(np.float32)
 
 
 def tpg_reward_map(r_tp: float, row: int, col: int, theta: float, shape: tuple[int, int],

@@ -13,7 +13,9 @@ Actions are chosen among candidates (:func:`candidate_mask`), greedy and explore
 an object, only a place; otherwise a pick on an occupied heightmap cell or a push starting on free
 table 2–6 cm from an object (the push starts at the cell's surface and sweeps 10 cm, so it can
 only move something it starts beside). The net's θ becomes the env's angle bin with
-:func:`angle_bin`; the executed (binned) θ is what is stored and learnt. Besides the explorer's
+:func:`~drake_manip.models.romannet.angle_bin`; the executed (binned) θ is what is stored and
+learnt. ``angle_head`` "bins" trains nets with a Q map per env angle bin instead of an angle head
+(:mod:`drake_manip.models.romannet`). Besides the explorer's
 draws, a greedy action's θ is drawn uniformly with probability ``angle_exploration``: the angle
 head learns only from rewarded angles, and without these draws (and LAE's rate near 2 %) a
 clutter run picked every object at one angle.
@@ -54,9 +56,9 @@ from scipy import ndimage
 
 from drake_manip.checkpoint import load_checkpoint, save_checkpoint
 from drake_manip.envs import BlockStacking, ChallengingArrangements, ClutterRemoval, PrimitiveEnv, SuctionBinPicking
-from drake_manip.envs.base import FREE_HEIGHT, N_ANGLES
+from drake_manip.envs.base import FREE_HEIGHT
 from drake_manip.evaluation.rl_metrics import SIMULATION_FAILED, EpisodeLog, ideal_actions, learning_curve, summarize
-from drake_manip.models.romannet import PRIMITIVES, RoManNet, save_romannet
+from drake_manip.models.romannet import PRIMITIVES, RoManNet, angle_bin, save_romannet
 from drake_manip.rl.agent import Action, Agent
 from drake_manip.rl.exploration import EpsilonGreedy, LossAdjustedExploration
 from drake_manip.rl.replay import RankBasedReplay, Transition
@@ -66,6 +68,7 @@ TASKS = ("clutter", "arrangements", "stacking", "suction")
 REWARDS = ("base", "tp", "tpg")
 EXPLORATIONS = ("egreedy", "lae")
 NETWORKS = ("romannet", "pac")
+ANGLE_HEADS = ("regression", "bins")
 
 CHECKPOINT = "checkpoint.safetensors"
 WEIGHTS = "romannet.safetensors"
@@ -91,7 +94,8 @@ class TrainConfig:
 
     ``num_objects`` is the clutter objects / stacking cubes / suction items (arrangements: set by
     ``case``); ``object_set`` None keeps the env's default; ``max_actions`` None the env's cap;
-    ``angle_exploration`` the probability of a drawn θ on a greedy action (module docstring).
+    ``angle_exploration`` the probability of a drawn θ on a greedy action (module docstring);
+    ``angle_head`` "regression" (the dissertation's angle map) or "bins" (a Q map per angle bin).
     """
 
     task: str = "clutter"
@@ -110,9 +114,11 @@ class TrainConfig:
     replay_capacity: int = 2500
     curve_window: int = 50
     angle_exploration: float = 0.25
+    angle_head: str = "regression"
 
     def __post_init__(self) -> None:
-        for name, allowed in (("task", TASKS), ("reward", REWARDS), ("exploration", EXPLORATIONS), ("network", NETWORKS)):
+        for name, allowed in (("task", TASKS), ("reward", REWARDS), ("exploration", EXPLORATIONS), ("network", NETWORKS),
+                              ("angle_head", ANGLE_HEADS)):
             if getattr(self, name) not in allowed:
                 raise ValueError(f"{name} must be one of {allowed}, got {getattr(self, name)!r}")
         if min(self.batch_size, self.replay_capacity, self.curve_window, self.num_objects) < 1:
@@ -122,7 +128,7 @@ class TrainConfig:
 
 
 #: Values of TrainConfig fields added after runs were saved without them: what those runs used.
-LEGACY_CONFIG = {"angle_exploration": 0.0}
+LEGACY_CONFIG = {"angle_exploration": 0.0, "angle_head": "regression"}
 
 
 def stored_config(config: Mapping[str, object]) -> TrainConfig:
@@ -154,12 +160,6 @@ def episode_ideal(task: str, env: PrimitiveEnv, reset_info: dict) -> int:
 def episode_seed(seed: int, index: int, stream: int = TRAIN_STREAM) -> int:
     """The env seed of episode `index` of a run seeded `seed` (independent per stream)."""
     return int(np.random.SeedSequence([seed, stream, index]).generate_state(1)[0])
-
-
-def angle_bin(primitive: str, theta: float, n_angles: int = N_ANGLES) -> int:
-    """The env's angle bin nearest θ (rad): pick/place bins span [0, π), push bins [0, 2π)."""
-    period = 2 * math.pi if primitive == "push" else math.pi
-    return int(round((theta % period) / (period / n_angles))) % n_angles
 
 
 def candidate_mask(depth: np.ndarray, holding: bool, resolution: float) -> np.ndarray:
@@ -292,7 +292,7 @@ def config_agent(config: TrainConfig, env: PrimitiveEnv, device: str | None = No
     """A freshly initialised agent of `config`'s network and reward, sized to `env`'s heightmaps
     (its weights come from torch's global RNG)."""
     model = RoManNet(config.channels, pac=config.network == "pac", blocks=config.blocks,
-                     input_size=env.obs_workspace.shape[0])
+                     input_size=env.obs_workspace.shape[0], angle_bins=env.n_angles if config.angle_head == "bins" else 0)
     return Agent(model, device, spread=reward_spread(config.reward))
 
 
@@ -640,7 +640,8 @@ class Trainer:
                        "max_actions": self.env.max_actions,
                        "learning": f"reward {self.config.reward}, exploration {self.config.exploration}, "
                                    f"angle exploration {self.config.angle_exploration:g}, "
-                                   f"network {self.config.network}, batch {self.config.batch_size}"}
+                                   f"network {self.config.network}, angle head {self.config.angle_head}, "
+                                   f"batch {self.config.batch_size}"}
         if "object_set" in environment:  # the set the env used (None in the config: its default)
             environment["object_set"] = self.env.station.scenario.objects.set
         write_model_card(weights, command="\n".join(self.commands), environment=environment, seed=self.config.seed,

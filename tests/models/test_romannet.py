@@ -7,7 +7,7 @@ import pytest
 import torch
 
 from drake_manip.models.romannet import (
-    DEPTH_SCALE, PRIMITIVES, PrimitiveMaps, RoManNet, best_action, decode_angle, encode_angle,
+    DEPTH_SCALE, PRIMITIVES, PrimitiveMaps, RoManNet, angle_bin, best_action, bin_angle, decode_angle, encode_angle,
     heightmap_to_tensor, load_romannet, save_romannet,
 )
 from drake_manip.models.weights import WeightsError
@@ -119,12 +119,41 @@ def test_best_action_is_the_argmax_over_the_three_q_maps():
         best_action(outputs, np.ones((S, S + 1), bool))
 
 
+@pytest.mark.parametrize("primitive, theta, expected", [
+    ("pick", 0.0, 0), ("pick", np.pi / 16, 1), ("pick", -np.pi / 16, 15), ("pick", np.pi / 2, 8),
+    ("pick", np.pi - 0.01, 0), ("place", -np.pi / 2, 8), ("push", np.pi, 8), ("push", -np.pi / 8, 15),
+    ("push", np.pi / 8 * 0.49, 0),
+])
+def test_angle_bin(primitive, theta, expected):
+    assert angle_bin(primitive, theta, 16) == expected
+    assert angle_bin(primitive, bin_angle(primitive, expected, 16), 16) == expected
+
+
+def test_angle_bins_give_a_q_map_per_bin_and_the_best_bin_sets_theta():
+    model = RoManNet(channels=4, blocks=1, input_size=S, angle_bins=16).eval()
+    with torch.no_grad():
+        out = model(torch.randn(2, 4, S, S))
+    assert all(tuple(out[p].q.shape) == (2, 16, S, S) and out[p].angle is None for p in PRIMITIVES)
+    assert torch.equal(out["pick"].value, out["pick"].q.amax(dim=1, keepdim=True))
+    q = torch.zeros(1, 16, S, S)
+    q[0, 5, 10, 20], q[0, 9, 10, 20], q[0, 3, 4, 4] = 0.9, 0.6, 0.8  # two angles work at (10, 20)
+    outputs = {p: PrimitiveMaps(q if p == "pick" else torch.zeros(1, 16, S, S), None) for p in PRIMITIVES}
+    action = best_action(outputs)
+    assert (action.primitive, action.row, action.col, action.q) == ("pick", 10, 20, pytest.approx(0.9))
+    assert action.theta == pytest.approx(5 * math.pi / 16)
+    push = best_action({**outputs, "push": PrimitiveMaps(q, None)}, {"push": np.ones((S, S), bool)})
+    assert push.theta == pytest.approx(5 * 2 * math.pi / 16)  # push bins span a whole turn
+    with pytest.raises(ValueError, match="angle_bins must be"):
+        RoManNet(channels=4, blocks=1, input_size=S, angle_bins=-1)
+
+
 def test_weights_round_trip_and_reject_other_files(tmp_path):
     torch.manual_seed(0)
     model = RoManNet(channels=4, blocks=1, pac=True, input_size=S, version=1).eval()
     path = save_romannet(model, tmp_path / "romannet.safetensors", {"task": "stacking"})
     loaded = load_romannet(path)
-    assert loaded.config == model.config == {"channels": 4, "blocks": 1, "version": 1, "input_size": S, "pac": True}
+    assert loaded.config == model.config == {"channels": 4, "blocks": 1, "version": 1, "input_size": S, "pac": True,
+                                             "angle_bins": 0}
     x = torch.randn(1, 4, S, S)
     with torch.no_grad():
         assert torch.equal(model(x)["place"].q, loaded(x)["place"].q)
@@ -135,3 +164,18 @@ def test_weights_round_trip_and_reject_other_files(tmp_path):
     other = save_weights(GRConvNet(channels=4), tmp_path / "grconvnet.safetensors")
     with pytest.raises(WeightsError, match="expected 'drake_manip.romannet'"):
         load_romannet(other)
+
+
+def test_angle_bins_round_trip_and_files_saved_before_them_load_with_an_angle_head(tmp_path):
+    torch.manual_seed(0)
+    binned = RoManNet(channels=4, blocks=1, input_size=S, angle_bins=8).eval()
+    loaded = load_romannet(save_romannet(binned, tmp_path / "binned.safetensors"))
+    x = torch.randn(1, 4, S, S)
+    with torch.no_grad():
+        assert loaded.angle_bins == 8 and torch.equal(binned(x)["pick"].q, loaded(x)["pick"].q)
+    from safetensors.torch import save_file
+    legacy = {k: v for k, v in {"format": "drake_manip.romannet", **{k: str(v) for k, v in binned.config.items()}}.items()
+              if k != "angle_bins"}
+    old = RoManNet(channels=4, blocks=1, input_size=S).eval()
+    save_file(old.state_dict(), str(tmp_path / "old.safetensors"), metadata=legacy)
+    assert load_romannet(tmp_path / "old.safetensors").angle_bins == 0

@@ -171,6 +171,29 @@ def test_learning_raises_q_where_picking_succeeds(spread):
         assert np.unravel_index(q.argmax(), q.shape) == (c, c)
 
 
+def test_with_angle_bins_a_failure_lowers_the_q_of_the_angle_that_failed_and_its_neighbours():
+    """A block that picks at bin 4 and fails at bin 12 (its diagonal): after learning, the greedy
+    pick on the block uses bin 4's neighbourhood; bins far from both are left near where they began."""
+    torch.manual_seed(0)
+    agent = Agent(RoManNet(channels=4, blocks=1, input_size=S, angle_bins=16), "cpu")
+    c = S // 2
+    good, bad = 4 * math.pi / 16, 12 * math.pi / 16
+    agent.model.eval()
+    with torch.no_grad():
+        before = agent.model.forward_primitive("pick", heightmap_to_tensor(*_scene())).q[0, :, c, c].numpy()
+    for _ in range(200):
+        agent.learn(_batch("pick", [c, c], [c, c], [1.0, 0.0], theta=[good, bad], done=[True, True]))
+    agent.model.eval()
+    with torch.no_grad():
+        q = agent.model.forward_primitive("pick", heightmap_to_tensor(*_scene())).q[0, :, c, c].numpy()
+    assert q[4] == pytest.approx(1.0, abs=0.1) and abs(q[12]) < 0.1
+    assert q[3] > 0.4 and q[5] > 0.4 and q[4] > q[0] + 0.3  # the spread reaches the next bins only
+    action = agent.act(_scene(), mask={"pick": np.pad(np.ones((1, 1), bool), ((c, S - c - 1), (c, S - c - 1)))})
+    assert (action.row, action.col, action.theta) == (c, c, pytest.approx(good))
+    assert action.q == pytest.approx(q[4], abs=1e-5) and action.q_map[c, c] == pytest.approx(q.max(), abs=1e-5)
+    assert np.abs(q - before)[[0, 8]].max() < np.abs(q - before)[4]
+
+
 def test_state_round_trip_restores_weights_and_momentum():
     agent = _agent()
     batch = _batch("place", [4], [20], [1.0])

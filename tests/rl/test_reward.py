@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from drake_manip.rl.reward import (
-    GaussianSpread, Outcome, baseline_reward, gaussian_spread, stacking_progress, tpg_reward,
+    GaussianSpread, Outcome, angle_spread, baseline_reward, gaussian_spread, stacking_progress, tpg_reward,
     tpg_reward_map,
 )
 
@@ -72,3 +72,12 @@ def test_tpg_map_keeps_the_full_reward_at_the_action_pixel_and_spreads_less_arou
     assert not tpg_reward_map(0.0, 10, 50, 0.3, SHAPE).any()
     with pytest.raises(ValueError, match="outside the 64×64 map"):
         gaussian_spread(64, 0, 0.0, SHAPE)
+
+
+def test_angle_spread_has_a_unit_peak_wraps_around_and_is_cut_off():
+    weights = angle_spread(0, 16, GaussianSpread(sigma_bins=1.0, truncate=3.0))
+    assert weights.dtype == np.float32 and weights[0] == 1.0
+    assert weights[1] == pytest.approx(np.exp(-0.5)) and weights[15] == weights[1]  # bin 15 neighbours bin 0
+    assert weights[3] == pytest.approx(np.exp(-4.5)) and weights[4] == 0.0 and weights[8] == 0.0
+    with pytest.raises(ValueError, match="outside 0..15"):
+        angle_spread(16, 16)

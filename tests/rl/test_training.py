@@ -2,6 +2,7 @@
 exact restoration of the learner and RNG state on resume, and the helpers of one iteration."""
 
 import copy
+import dataclasses as dc
 import math
 import os
 import shutil
@@ -15,7 +16,7 @@ import torch
 from drake_manip.checkpoint import load_checkpoint
 from drake_manip.models.romannet import PRIMITIVES, load_romannet
 from drake_manip.rl.training import (
-    CHECKPOINT, CURVE_CSV, CURVE_PNG, WEIGHTS, TrainConfig, Trainer, angle_bin, candidate_mask, card_path,
+    CHECKPOINT, CURVE_CSV, CURVE_PNG, WEIGHTS, TrainConfig, Trainer, candidate_mask, card_path,
     episode_seed, failed_action_mask, progress_reference, step_reward, stored_config,
 )
 
@@ -174,19 +175,24 @@ def test_a_checkpoint_refuses_a_different_config(runs):
 def test_a_checkpoint_saved_before_a_config_field_existed_resumes_with_what_it_ran_with(runs):
     config = runs["trainer"].state_dict()["config"]
     assert config["angle_exploration"] == TINY.angle_exploration > 0
-    del config["angle_exploration"]  # as the runs saved before angle exploration
-    assert stored_config(config) == TrainConfig(**{**config, "angle_exploration": 0.0})
+    del config["angle_exploration"], config["angle_head"]  # as the runs saved before either
+    assert stored_config(config) == TrainConfig(**{**config, "angle_exploration": 0.0, "angle_head": "regression"})
     with pytest.raises(ValueError, match="angle_exploration must be in"):
         TrainConfig(angle_exploration=-0.1)
+    with pytest.raises(ValueError, match="angle_head must be one of"):
+        TrainConfig(angle_head="rotations")
 
 
-@pytest.mark.parametrize("primitive, theta, expected", [
-    ("pick", 0.0, 0), ("pick", np.pi / 16, 1), ("pick", -np.pi / 16, 15), ("pick", np.pi / 2, 8),
-    ("pick", np.pi - 0.01, 0), ("place", -np.pi / 2, 8), ("push", np.pi, 8), ("push", -np.pi / 8, 15),
-    ("push", np.pi / 8 * 0.49, 0),
-])
-def test_angle_bin(primitive, theta, expected):
-    assert angle_bin(primitive, theta) == expected
+def test_a_run_with_angle_bins_learns_a_q_map_per_env_angle_bin(tmp_path):
+    trainer = Trainer(dc.replace(TINY, angle_head="bins"), tmp_path, command="pytest")
+    try:
+        trainer.run(3, checkpoint_every=3, progress=False)
+        assert trainer.agent.model.angle_bins == trainer.env.n_angles
+    finally:
+        trainer.close()
+    weights = load_romannet(tmp_path / WEIGHTS)
+    assert weights.angle_bins == trainer.env.n_angles and weights.nets["pick"].angle_head is None
+    assert "angle head bins" in card_path(tmp_path / WEIGHTS).read_text()
 
 
 def test_candidate_mask():
