@@ -52,6 +52,9 @@ def parse_args(argv=None) -> argparse.Namespace:
     p.add_argument("--iterations", type=int, required=True, help="total training iterations to reach")
     p.add_argument("--resume", action="store_true", help="continue the run saved in --out (if any)")
     p.add_argument("--checkpoint-every", type=int, default=25)
+    p.add_argument("--keep-every", type=int, default=250,
+                   help="keep a copy of the weights every this many iterations, romannet_itNNNNNN.safetensors "
+                        "(a multiple of --checkpoint-every; 0: none)")
     p.add_argument("--threads", type=int, default=1, help="torch CPU threads")
     p.add_argument("--device", default=None, help="torch device (default: cuda if present, else cpu)")
     p.add_argument("--no-progress", action="store_true", help="no progress bar or per-iteration lines")
@@ -119,7 +122,7 @@ def main(argv=None) -> dict:
     if trainer.iteration:
         print(f"resumed {args.out} at iteration {trainer.iteration} (a new episode starts)", flush=True)
     run = functools.partial(trainer.run, args.iterations, checkpoint_every=args.checkpoint_every,
-                            progress=not args.no_progress)
+                            progress=not args.no_progress, keep_every=args.keep_every or None)
     try:
         if args.actors is None:
             summary = run()

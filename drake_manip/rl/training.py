@@ -31,7 +31,9 @@ Checkpoints (every ``checkpoint_every`` iterations and at the end, all atomic) i
 numpy Generator and torch RNG states, per-iteration history, finished episodes, the name of the
 replay file), ``replay-NNNNNN.npz`` (the buffer, written before the checkpoint that names it; older
 ones are deleted after), ``romannet.safetensors`` with its model card ``romannet.md``,
-``learning_curve.csv`` / ``.png``, and TensorBoard events in ``tensorboard/``. A killed run
+``learning_curve.csv`` / ``.png``, and TensorBoard events in ``tensorboard/``; with ``keep_every``
+a copy of the weights and card every that many iterations (``romannet_itNNNNNN.safetensors``), so
+checkpoints along the run can be tested. A killed run
 resumed with :meth:`Trainer.resume` continues from the last checkpoint's iteration with its exact
 learner and RNG state, having lost at most one interval; the env cannot be restored mid-episode,
 so a resumed run starts a new episode (the next of the seeded sequence) and the interrupted one is
@@ -545,16 +547,19 @@ class Trainer:
 
     # ---- running, saving, resuming -------------------------------------------------------------
     def run(self, iterations: int, *, checkpoint_every: int = 25, progress: bool = True,
-            experience: Iterator[Experience | SimFailure] | None = None) -> dict:
+            experience: Iterator[Experience | SimFailure] | None = None, keep_every: int | None = None) -> dict:
         """Train until `iterations` iterations in all (counting those before a resume), with a
-        checkpoint every `checkpoint_every` and at the end; return :meth:`summary`. The steps come
-        from this trainer's own actor, or from `experience` (e.g. :mod:`drake_manip.rl.actors`):
-        one iteration per Experience absorbed."""
+        checkpoint every `checkpoint_every` and at the end (weights kept apart every `keep_every`,
+        a multiple of it); return :meth:`summary`. The steps come from this trainer's own actor, or
+        from `experience` (e.g. :mod:`drake_manip.rl.actors`): one iteration per Experience absorbed."""
         from torch.utils.tensorboard import SummaryWriter
         from tqdm import tqdm
 
         if checkpoint_every < 1:
             raise ValueError(f"checkpoint_every must be positive, got {checkpoint_every}")
+        if keep_every is not None and (keep_every < 1 or keep_every % checkpoint_every):
+            raise ValueError(f"keep_every must be a positive multiple of checkpoint_every ({checkpoint_every}), "
+                             f"got {keep_every}")
         # purge_step drops events a killed run logged after its last checkpoint.
         self._writer = SummaryWriter(str(self.out / "tensorboard"), purge_step=self.iteration + 1 if self.iteration else None)
         bar = tqdm(total=iterations, initial=self.iteration, disable=not progress, desc="RoManNet", mininterval=5.0)
@@ -578,7 +583,7 @@ class Trainer:
                         bar.write(f"episode {len(self.episodes)} ended ({done['info']['done_reason']}) after "
                                   f"{done['episode_finished'].actions} actions")
                 if self.iteration % checkpoint_every == 0 or self.iteration == iterations:
-                    self.save()
+                    self.save(keep=keep_every is not None and self.iteration % keep_every == 0)
         finally:
             bar.close()
             self._writer.close()
@@ -622,8 +627,9 @@ class Trainer:
         self.sim_failures = list(state["sim_failures"])
         self.actor.abandon()
 
-    def save(self) -> Path:
-        """Write the checkpoint set (module docstring), replay first, atomically; return the checkpoint path."""
+    def save(self, keep: bool = False) -> Path:
+        """Write the checkpoint set (module docstring), replay first, atomically, and with `keep` a
+        copy of the weights and card named by the iteration; return the checkpoint path."""
         self.out.mkdir(parents=True, exist_ok=True)
         replay_name = f"replay-{self.iteration:06d}.npz"
         self.replay.save(self.out / replay_name)
@@ -632,7 +638,14 @@ class Trainer:
             if old.name != replay_name:
                 old.unlink()
         self.write_curves()
-        weights = save_romannet(self.agent.model, self.out / WEIGHTS, metadata={
+        self.write_weights(self.out / WEIGHTS)
+        if keep:
+            self.write_weights(self.out / f"romannet_it{self.iteration:06d}.safetensors")
+        return path
+
+    def write_weights(self, path: Path) -> None:
+        """The model's weights at `path`, with its model card beside them."""
+        weights = save_romannet(self.agent.model, path, metadata={
             "task": self.config.task, "iterations": str(self.iteration), "seed": str(self.config.seed),
             "reward": self.config.reward, "exploration": self.config.exploration})
         config = dc.asdict(self.config)
@@ -648,7 +661,6 @@ class Trainer:
                          iterations=self.iteration,
                          metrics={f"training (episodes: whole run; rolling_*: last {self.config.curve_window} "
                                   f"iterations)": self.summary()})
-        return path
 
     def write_curves(self) -> None:
         """`learning_curve.csv` and its plot (action success and efficiency against iterations)."""

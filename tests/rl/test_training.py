@@ -12,6 +12,7 @@ os.environ.setdefault("DRAKE_ALLOW_NETWORK", "none")
 import numpy as np
 import pytest
 import torch
+from safetensors import safe_open
 
 from drake_manip.checkpoint import load_checkpoint
 from drake_manip.models.romannet import PRIMITIVES, load_romannet
@@ -183,16 +184,22 @@ def test_a_checkpoint_saved_before_a_config_field_existed_resumes_with_what_it_r
         TrainConfig(angle_head="rotations")
 
 
-def test_a_run_with_angle_bins_learns_a_q_map_per_env_angle_bin(tmp_path):
+def test_a_run_with_angle_bins_learns_a_q_map_per_env_angle_bin_and_keeps_weights_along_the_way(tmp_path):
     trainer = Trainer(dc.replace(TINY, angle_head="bins"), tmp_path, command="pytest")
     try:
-        trainer.run(3, checkpoint_every=3, progress=False)
+        with pytest.raises(ValueError, match="multiple of checkpoint_every"):
+            trainer.run(3, checkpoint_every=2, keep_every=3, progress=False)
+        trainer.run(3, checkpoint_every=1, keep_every=2, progress=False)
         assert trainer.agent.model.angle_bins == trainer.env.n_angles
     finally:
         trainer.close()
     weights = load_romannet(tmp_path / WEIGHTS)
     assert weights.angle_bins == trainer.env.n_angles and weights.nets["pick"].angle_head is None
     assert "angle head bins" in card_path(tmp_path / WEIGHTS).read_text()
+    kept = tmp_path / "romannet_it000002.safetensors"  # weights kept at iteration 2, not at 1 or 3
+    assert {p.name for p in tmp_path.glob("romannet_it*")} == {kept.name, card_path(kept).name}
+    with safe_open(str(kept), "pt") as f:
+        assert f.metadata()["iterations"] == "2"
 
 
 def test_candidate_mask():
