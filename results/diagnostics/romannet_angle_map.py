@@ -4,7 +4,8 @@ A regression head trained on successful angles learns their mean; a cube grasps 
 whose labels (cos 2θ, sin 2θ) are opposite, so the mean is near zero and the decoded θ is set by
 whatever is left. For the evaluation's first test scenes (same seeds as
 `training/evaluate_romannet.py --task clutter`) this prints, over the heightmap cells holding an
-object, quantiles of the vector's length and a histogram of the decoded θ (16 bins of 11.25°).
+object, quantiles of the vector's length and a histogram of the decoded θ (16 bins of 11.25°);
+for weights with angle bins (no angle head), the histogram of each cell's best bin.
 
     python results/diagnostics/romannet_angle_map.py [--weights FILE] [--scenes 3] [--num-objects 30]
 """
@@ -42,22 +43,27 @@ def main() -> None:
     for scene in range(args.scenes):
         obs, _ = env.reset(seed=episode_seed(args.seed, scene, EVAL_STREAM))
         with torch.no_grad():
-            angle = model.forward_primitive("pick", heightmap_to_tensor(obs["color"], obs["depth"])).angle[0]
+            maps = model.forward_primitive("pick", heightmap_to_tensor(obs["color"], obs["depth"]))
         occupied = torch.from_numpy(obs["depth"] > FREE_HEIGHT)
-        length = angle.norm(dim=0)[occupied].numpy()
-        theta = decode_angle(angle, "pick")[occupied].numpy()
-        lengths.append(length)
+        if maps.angle is None:
+            theta = maps.q[0].argmax(dim=0)[occupied].numpy() * math.pi / maps.q.shape[1]
+            print(f"scene {scene}: {occupied.sum().item()} object cells (angle bins: no angle head)")
+        else:
+            length = maps.angle[0].norm(dim=0)[occupied].numpy()
+            theta = decode_angle(maps.angle[0], "pick")[occupied].numpy()
+            lengths.append(length)
+            print(f"scene {scene}: {occupied.sum().item()} object cells, |(cos 2θ, sin 2θ)| quantiles "
+                  f"10/50/90 % = {np.quantile(length, [0.1, 0.5, 0.9]).round(3).tolist()}")
         thetas.append(theta)
-        print(f"scene {scene}: {occupied.sum().item()} object cells, |(cos 2θ, sin 2θ)| quantiles "
-              f"10/50/90 % = {np.quantile(length, [0.1, 0.5, 0.9]).round(3).tolist()}")
-    length, theta = np.concatenate(lengths), np.concatenate(thetas)
-    print(f"all scenes: {length.size} object cells, length quantiles 10/50/90 % = "
-          f"{np.quantile(length, [0.1, 0.5, 0.9]).round(3).tolist()}")
-    bins = np.floor((np.degrees(theta) % 180) / 11.25).astype(int) % 16
+    theta = np.concatenate(thetas)
+    if lengths:
+        print(f"all scenes: {theta.size} object cells, length quantiles 10/50/90 % = "
+              f"{np.quantile(np.concatenate(lengths), [0.1, 0.5, 0.9]).round(3).tolist()}")
+    bins = np.floor((np.degrees(theta) % 180) / 11.25 + 1e-6).astype(int) % 16
     counts = np.bincount(bins, minlength=16)
     print("decoded θ histogram over object cells (bin start in degrees: share):")
     for k, count in enumerate(counts):
-        print(f"  {k * 11.25:6.2f}°: {count / length.size:6.1%}")
+        print(f"  {k * 11.25:6.2f}°: {count / theta.size:6.1%}")
 
 
 if __name__ == "__main__":
