@@ -13,7 +13,6 @@ for weights with angle bins (no angle head), the histogram of each cell's best b
 from __future__ import annotations
 
 import argparse
-import math
 import os
 from pathlib import Path
 
@@ -23,7 +22,7 @@ import numpy as np
 import torch
 
 from drake_manip.envs.base import FREE_HEIGHT
-from drake_manip.models.romannet import decode_angle, heightmap_to_tensor, load_romannet
+from drake_manip.models.romannet import angle_period, decode_angle, heightmap_to_tensor, load_romannet
 from drake_manip.rl.training import EVAL_STREAM, episode_seed, make_env
 
 WEIGHTS = Path(__file__).resolve().parents[2] / "drake_manip" / "models" / "pretrained" / "romannet_clutter.safetensors"
@@ -46,7 +45,7 @@ def main() -> None:
             maps = model.forward_primitive("pick", heightmap_to_tensor(obs["color"], obs["depth"]))
         occupied = torch.from_numpy(obs["depth"] > FREE_HEIGHT)
         if maps.angle is None:
-            theta = maps.q[0].argmax(dim=0)[occupied].numpy() * math.pi / maps.q.shape[1]
+            theta = maps.q[0].argmax(dim=0)[occupied].numpy() * angle_period("pick") / maps.q.shape[1]
             print(f"scene {scene}: {occupied.sum().item()} object cells (angle bins: no angle head)")
         else:
             length = maps.angle[0].norm(dim=0)[occupied].numpy()
