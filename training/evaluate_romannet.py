@@ -91,7 +91,8 @@ def main(argv=None) -> dict:
 
     def progress(key, log) -> None:
         print(f"{case_name(args.task, key[0])} run {key[1] + 1}/{args.runs}: {log.done_reason} after "
-              f"{log.actions} actions" + (f" ({log.error})" if log.error else ""), flush=True)
+              f"{log.actions} actions, {log.successful_picks}/{log.picks} picks successful, {log.ejected} ejected"
+              + (f" ({log.error})" if log.error else ""), flush=True)
 
     def lost(key, error) -> EpisodeLog:  # a run whose worker crashed on every try: counted as a failed simulation
         print(f"{case_name(args.task, key[0])} run {key[1] + 1}/{args.runs}: {error}", flush=True)

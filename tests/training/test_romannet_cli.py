@@ -79,7 +79,12 @@ def test_evaluation_reports_metrics_and_extends_the_model_card(killed_and_resume
     metrics = report["results"]["clutter"]
     assert metrics["runs"] == 1 and 1 <= metrics["actions"] <= 2
     assert set(metrics) >= {"completion_rate", "pick_success", "action_efficiency"}
-    assert "completion_rate" in capsys.readouterr().out
+    printed = capsys.readouterr().out
+    assert "completion_rate" in printed
+    run = report["runs"][0]
+    picks = [s for p, s in zip(run["primitives"], run["successes"]) if p == "pick"]
+    assert f"clutter run 1/1: {run['done_reason']} after {len(run['primitives'])} actions, " \
+           f"{sum(picks)}/{len(picks)} picks successful" in printed  # a stopped evaluation keeps its figures
     assert "## Evaluation: clutter" in (out / "romannet.md").read_text()
 
 
