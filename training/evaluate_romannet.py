@@ -2,14 +2,15 @@
 
     python training/evaluate_romannet.py --weights runs/romannet_clutter/romannet.safetensors \
         --task clutter --runs 30 [--num-objects 30] [--case N] [--out results.json] [--card] \
-        [--workers N] [--ray-address ADDR]
+        [--resume] [--workers N] [--ray-address ADDR]
 Greedy policy (among the same action candidates as in training), the weights reloaded from the
 file at the start of every run and frozen during it, or with --online-learning trained on each
 step's own transition as the public code's test mode does (no replay), and with
 --avoid-repeated-failures not repeating a failed action on an unchanged heightmap; per case: completion rate,
 pick success and action efficiency (drake_manip.evaluation.rl_metrics). Arrangements run all 11 cases unless --case is given; clutter
 tests on 30 objects by default (training used 10). Prints a table and writes JSON (--out, default
-beside the weights); --card appends the table to the weights' model card. Each run builds its own
+beside the weights), kept current as runs finish ("complete": false until the last), so a stopped
+evaluation can be read and --resume'd; --card appends the table to the weights' model card. Each run builds its own
 env from its seed (drake_manip.rl.evaluation), so --workers / --ray-address (as for the grasping
 protocols) give the sequential results, run for run.
 """
@@ -27,6 +28,7 @@ os.environ.setdefault("DRAKE_ALLOW_NETWORK", "none")
 
 from drake_manip.envs.arrangements import NUM_CASES  # noqa: E402
 from drake_manip.evaluation.rl_metrics import SIMULATION_FAILED, EpisodeLog, summarize  # noqa: E402
+from drake_manip.live_results import check_resumable, sha256, write_json  # noqa: E402
 from drake_manip.parallel import add_arguments, check_backend, run_episodes  # noqa: E402
 from drake_manip.rl.evaluation import EvalSettings, run_test  # noqa: E402
 from drake_manip.rl.training import TASKS, append_card_section, card_path, command_line, metrics_table  # noqa: E402
@@ -40,6 +42,24 @@ def json_ready(obj):
     if isinstance(obj, dict):
         return {k: json_ready(v) for k, v in obj.items()}
     return None if isinstance(obj, float) and math.isnan(obj) else obj
+
+
+#: Settings an earlier --out must share with this invocation for its runs to be kept by --resume.
+RESUME_KEYS = ("weights_sha256", "task", "num_objects", "object_set", "goal_height", "max_actions", "seed",
+               "online_learning", "avoid_repeated_failures")
+
+
+def resumable_runs(path: Path, header: dict, keys: list) -> dict:
+    """The runs of an earlier results file that this invocation would repeat exactly (a run is a
+    function of its settings and key), by (case, run) key; SystemExit naming what differs."""
+    try:
+        old = json.loads(path.read_text())
+        check_resumable(path, old, header, RESUME_KEYS)
+        runs = {(r["case"], r["run"]): EpisodeLog.from_dict(r) for r in old["runs"]}
+    except (json.JSONDecodeError, KeyError, TypeError, ValueError, AttributeError) as e:
+        raise SystemExit(f"{path}: cannot resume from it, not an evaluate_romannet results file "
+                         f"({type(e).__name__}: {e})") from None
+    return {key: log for key, log in runs.items() if key in keys}
 
 
 def case_name(task: str, case: int | None) -> str:
@@ -62,6 +82,8 @@ def parse_args(argv=None) -> argparse.Namespace:
     p.add_argument("--device", default=None)
     p.add_argument("--out", type=Path, help="JSON results (default: <weights stem>_eval_<task>.json beside the weights)")
     p.add_argument("--card", action="store_true", help="append the results to the weights' model card")
+    p.add_argument("--resume", action="store_true",
+                   help="keep the runs already in --out (same weights and settings, any --runs) and run the rest")
     p.add_argument("--online-learning", action="store_true",
                    help="learn during each run from every step (one SGD step on it, no replay), as the public "
                         "code's test mode; the weights are reset at each run either way (default: frozen)")
@@ -88,8 +110,28 @@ def main(argv=None) -> dict:
                             seed=args.seed, threads=args.threads, device=args.device,
                             online_learning=args.online_learning, avoid_repeats=args.avoid_repeated_failures)
     keys = [(case, run) for case in cases for run in range(args.runs)]
+    out = args.out or args.weights.with_name(f"{args.weights.stem}_eval_{args.task}.json")
+    header = {"weights": str(args.weights), "weights_sha256": sha256(args.weights), "task": args.task,
+              "runs_per_case": args.runs, "num_objects": num_objects if args.task != "arrangements" else None,
+              "object_set": args.object_set, "goal_height": args.goal_height, "max_actions": args.max_actions,
+              "seed": args.seed, "online_learning": args.online_learning,
+              "avoid_repeated_failures": args.avoid_repeated_failures, "command": command_line()}
+    logs = resumable_runs(out, header, keys) if args.resume and out.exists() else {}
+
+    def report(complete: bool) -> dict:
+        done = [key for key in keys if key in logs]
+        results = {case_name(args.task, case): summarize([logs[key] for key in done if key[0] == case])
+                   for case in cases}
+        if len(cases) > 1:
+            overall = summarize([logs[key] for key in done])
+            overall["cases_fully_completed"] = sum(r["completion_rate"] == 1.0 for r in results.values())
+            results["all cases"] = overall
+        return json_ready({**header, "complete": complete, "runs_finished": len(done), "results": results,
+                           "runs": [{"case": case, "run": run, **logs[(case, run)].to_dict()} for case, run in done]})
 
     def progress(key, log) -> None:
+        logs[key] = log
+        write_json(out, report(False))
         print(f"{case_name(args.task, key[0])} run {key[1] + 1}/{args.runs}: {log.done_reason} after "
               f"{log.actions} actions, {log.successful_picks}/{log.picks} picks successful, {log.ejected} ejected"
               + (f" ({log.error})" if log.error else ""), flush=True)
@@ -98,29 +140,17 @@ def main(argv=None) -> dict:
         print(f"{case_name(args.task, key[0])} run {key[1] + 1}/{args.runs}: {error}", flush=True)
         return EpisodeLog(0, done_reason=SIMULATION_FAILED, error=str(error))
 
-    logs = dict(zip(keys, run_episodes(functools.partial(run_test, settings), keys, workers=args.workers,
-                                       ray_address=args.ray_address, progress=progress, lost=lost)))
-    results = {case_name(args.task, case): summarize([logs[(case, run)] for run in range(args.runs)])
-               for case in cases}
-    all_runs = list(logs.values())
-    overall = summarize(all_runs)
-    if len(cases) > 1:
-        overall["cases_fully_completed"] = sum(r["completion_rate"] == 1.0 for r in results.values())
-        results["all cases"] = overall
-    table = metrics_table(results)
-    print(table)
-    command = command_line()
-    out = args.out or args.weights.with_name(f"{args.weights.stem}_eval_{args.task}.json")
-    report = {"weights": str(args.weights), "task": args.task, "runs_per_case": args.runs,
-              "num_objects": num_objects if args.task != "arrangements" else None, "seed": args.seed,
-              "online_learning": args.online_learning, "avoid_repeated_failures": args.avoid_repeated_failures,
-              "command": command, "results": results,
-              "runs": [{"case": case, "run": run, **log.to_dict()} for (case, run), log in logs.items()]}
-    out.write_text(json.dumps(json_ready(report), indent=2))
+    if logs:
+        print(f"resuming {out}: {len(logs)} of {len(keys)} runs kept", flush=True)
+    run_episodes(functools.partial(run_test, settings), [key for key in keys if key not in logs],
+                 workers=args.workers, ray_address=args.ray_address, progress=progress, lost=lost)
+    final = report(True)
+    write_json(out, final)
+    print(metrics_table(final["results"]))
     print(f"wrote {out}")
     if args.card:
-        print(f"appended to {append_card_section(card_path(args.weights), f'Evaluation: {args.task}', command, results)}")
-    return report
+        print(f"appended to {append_card_section(card_path(args.weights), f'Evaluation: {args.task}', header['command'], final['results'])}")
+    return final
 
 
 if __name__ == "__main__":

@@ -7,9 +7,7 @@ from __future__ import annotations
 import argparse
 import dataclasses as dc
 import functools
-import hashlib
 import json
-import os
 import time
 from pathlib import Path
 
@@ -19,6 +17,7 @@ from drake_manip.evaluation.grasping import (
     POLICIES, Attempt, attempt_pick_and_place, objects_on_table, observed_heightmap, simulation_failure, still_failing,
     summarize,
 )
+from drake_manip.live_results import check_resumable, sha256, write_json
 from drake_manip.parallel import add_arguments, check_backend, run_episodes
 from drake_manip.scenario import load_scenario
 
@@ -177,13 +176,6 @@ def _settings(args, objects_per_run: int, clutter: bool, out: Path) -> RunSettin
                        X_WC=X_WC, images=out.resolve() if args.save_images else None)
 
 
-def _write_json(path: Path, data: dict) -> None:
-    """Write through a temporary file, so a reader of the live results never sees half a file."""
-    tmp = path.with_suffix(".json.tmp")
-    tmp.write_text(json.dumps(data, indent=2))
-    os.replace(tmp, path)
-
-
 def outcomes(results: dict) -> list[dict]:
     """The attempts of a results.json without their wall-clock timings: what two runs of the same
     seeds must agree on, however they were spread over workers."""
@@ -200,19 +192,13 @@ def resumable_runs(path: Path, header: dict, keys: list[tuple[str, int]]) -> dic
     function of its settings and (policy, seed)), by key; raises SystemExit naming what differs."""
     try:
         old = json.loads(path.read_text())
-        differ = [f"{k} {old.get(k)!r} (now {header.get(k)!r})" for k in RESUME_KEYS if old.get(k) != header.get(k)]
+        check_resumable(path, old, header, RESUME_KEYS)
         runs: dict[tuple[str, int], list[Attempt]] = {}
-        for a in old["attempts"] if not differ else []:
+        for a in old["attempts"]:
             runs.setdefault((a["policy"], old["seed"] + a["run"]), []).append(Attempt(**a))
     except (json.JSONDecodeError, KeyError, TypeError, AttributeError) as e:
         raise SystemExit(f"{path}: cannot resume from it, not a protocol results file ({type(e).__name__}: {e})") from None
-    if differ:
-        raise SystemExit(f"{path}: cannot resume, it was run with other settings: " + "; ".join(differ))
     return {key: attempts for key, attempts in runs.items() if key in keys}
-
-
-def _sha256(path: Path) -> str:
-    return hashlib.sha256(path.read_bytes()).hexdigest()
 
 
 def run_protocol(args, *, name: str, objects_per_run: int, clutter: bool) -> dict:
@@ -234,7 +220,7 @@ def run_protocol(args, *, name: str, objects_per_run: int, clutter: bool) -> dic
     header = {"protocol": name, "objects_per_run": objects_per_run, "runs": args.runs,
               "seed": args.seed, "arm": args.arm, "object_set": args.object_set, "max_failures": args.max_failures,
               "weights": str(args.weights) if "grconvnet" in policies else None,
-              "weights_sha256": _sha256(args.weights) if "grconvnet" in policies else None,
+              "weights_sha256": sha256(args.weights) if "grconvnet" in policies else None,
               "average_half_turn": args.average_half_turn if "grconvnet" in policies else None,
               "calibration": str(args.calibration) if args.calibration is not None else None,
               "workers": args.workers, "ray_address": args.ray_address}
@@ -253,7 +239,7 @@ def run_protocol(args, *, name: str, objects_per_run: int, clutter: bool) -> dic
     def progress(key, attempts: list[Attempt]) -> None:
         finished[key] = attempts
         live = results(False)
-        _write_json(out / "results.json", live)
+        write_json(out / "results.json", live)
         bar.update(1)
         bar.set_postfix_str(" ".join(f"{p} {s['successes']}/{s['attempts']}" for p, s in live["summary"].items()))
 
@@ -265,7 +251,7 @@ def run_protocol(args, *, name: str, objects_per_run: int, clutter: bool) -> dic
     run_episodes(run, todo, workers=args.workers, ray_address=args.ray_address, progress=progress, lost=lost)
     bar.close()
     final = results(True)
-    _write_json(out / "results.json", final)
+    write_json(out / "results.json", final)
     print(f"\n{'policy':<12}{'attempts':>9}{'successes':>10}{'pick success':>14}{'s/attempt':>11}")
     for policy, s in final["summary"].items():
         print(f"{policy:<12}{s['attempts']:>9}{s['successes']:>10}{100 * s['pick_success_rate']:>13.1f}%"

@@ -1,6 +1,7 @@
 """The RoManNet CLIs end to end on a tiny env: a training run killed with SIGKILL resumes from its
 last checkpoint; flags that contradict the stored run are refused; evaluation writes its report,
-and on two worker processes gives the sequential runs exactly. Only the killed run and the
+resumes a stopped one to the uninterrupted runs, and on two worker processes gives the sequential
+runs exactly. Only the killed run and the
 evaluation's workers are subprocesses; the rest call the scripts' `main` in this process (each
 fresh interpreter costs seconds of imports on shared cores)."""
 
@@ -97,3 +98,20 @@ def test_evaluation_on_two_worker_processes_equals_the_sequential_one(killed_and
     parallel = evaluate([*common, "--workers", "2", "--out", str(tmp_path / "parallel.json")])
     assert [r["run"] for r in parallel["runs"]] == [0, 1, 2]
     assert parallel["runs"] == sequential["runs"] and parallel["results"] == sequential["results"]
+
+
+def test_a_stopped_evaluation_resumes_to_the_uninterrupted_runs(killed_and_resumed, tmp_path, script, capsys):
+    out, _, _ = killed_and_resumed
+    evaluate = script("training/evaluate_romannet.py").main
+    common = ["--weights", str(out / "romannet.safetensors"), "--task", "clutter", "--num-objects", "2",
+              "--object-set", "cubes", "--max-actions", "2", "--seed", "5"]
+    whole = evaluate([*common, "--runs", "3", "--out", str(tmp_path / "whole.json")])
+    part = tmp_path / "part.json"
+    evaluate([*common, "--runs", "1", "--out", str(part)])  # what a run stopped after its first run has written
+    capsys.readouterr()
+    resumed = evaluate([*common, "--runs", "3", "--out", str(part), "--resume"])
+    printed = capsys.readouterr().out
+    assert "1 of 3 runs kept" in printed and "run 1/3" not in printed and "run 3/3" in printed
+    assert resumed["complete"] and resumed["runs"] == whole["runs"] and resumed["results"] == whole["results"]
+    with pytest.raises(SystemExit, match="seed 5 \\(now 6\\)"):
+        evaluate([*common[:-1], "6", "--runs", "3", "--out", str(part), "--resume"])
