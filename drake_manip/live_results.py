@@ -7,6 +7,9 @@ import hashlib
 import json
 import os
 from pathlib import Path
+from typing import Callable, TypeVar
+
+T = TypeVar("T")
 
 
 def write_json(path: Path, data: dict) -> None:
@@ -27,3 +30,14 @@ def check_resumable(path: Path, old: dict, header: dict, keys) -> None:
     differ = [f"{k} {old.get(k)!r} (now {header.get(k)!r})" for k in keys if old.get(k) != header.get(k)]
     if differ:
         raise SystemExit(f"{path}: cannot resume, it was run with other settings: " + "; ".join(differ))
+
+
+def read_resumable(path: Path, header: dict, keys, parse: Callable[[dict], T], kind: str) -> T:
+    """`parse` of the earlier results at `path` once `check_resumable` passes; SystemExit saying the
+    file is not `kind` when it does not read as JSON or `parse` finds fields missing or malformed."""
+    try:
+        old = json.loads(Path(path).read_text())
+        check_resumable(path, old, header, keys)
+        return parse(old)
+    except (json.JSONDecodeError, KeyError, TypeError, ValueError, AttributeError) as e:
+        raise SystemExit(f"{path}: cannot resume from it, not {kind} ({type(e).__name__}: {e})") from None

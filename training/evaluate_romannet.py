@@ -19,7 +19,6 @@ from __future__ import annotations
 
 import argparse
 import functools
-import json
 import math
 import os
 from pathlib import Path
@@ -28,7 +27,7 @@ os.environ.setdefault("DRAKE_ALLOW_NETWORK", "none")
 
 from drake_manip.envs.arrangements import NUM_CASES  # noqa: E402
 from drake_manip.evaluation.rl_metrics import SIMULATION_FAILED, EpisodeLog, summarize  # noqa: E402
-from drake_manip.live_results import check_resumable, sha256, write_json  # noqa: E402
+from drake_manip.live_results import read_resumable, sha256, write_json  # noqa: E402
 from drake_manip.parallel import add_arguments, check_backend, run_episodes  # noqa: E402
 from drake_manip.rl.evaluation import EvalSettings, run_test  # noqa: E402
 from drake_manip.rl.training import TASKS, append_card_section, card_path, command_line, metrics_table  # noqa: E402
@@ -52,13 +51,9 @@ RESUME_KEYS = ("weights_sha256", "task", "num_objects", "object_set", "goal_heig
 def resumable_runs(path: Path, header: dict, keys: list) -> dict:
     """The runs of an earlier results file that this invocation would repeat exactly (a run is a
     function of its settings and key), by (case, run) key; SystemExit naming what differs."""
-    try:
-        old = json.loads(path.read_text())
-        check_resumable(path, old, header, RESUME_KEYS)
-        runs = {(r["case"], r["run"]): EpisodeLog.from_dict(r) for r in old["runs"]}
-    except (json.JSONDecodeError, KeyError, TypeError, ValueError, AttributeError) as e:
-        raise SystemExit(f"{path}: cannot resume from it, not an evaluate_romannet results file "
-                         f"({type(e).__name__}: {e})") from None
+    runs = read_resumable(path, header, RESUME_KEYS,
+                          lambda old: {(r["case"], r["run"]): EpisodeLog.from_dict(r) for r in old["runs"]},
+                          "an evaluate_romannet results file")
     return {key: log for key, log in runs.items() if key in keys}
 
 

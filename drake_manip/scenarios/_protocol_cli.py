@@ -7,7 +7,6 @@ from __future__ import annotations
 import argparse
 import dataclasses as dc
 import functools
-import json
 import time
 from pathlib import Path
 
@@ -17,7 +16,7 @@ from drake_manip.evaluation.grasping import (
     POLICIES, Attempt, attempt_pick_and_place, objects_on_table, observed_heightmap, simulation_failure, still_failing,
     summarize,
 )
-from drake_manip.live_results import check_resumable, sha256, write_json
+from drake_manip.live_results import read_resumable, sha256, write_json
 from drake_manip.parallel import add_arguments, check_backend, run_episodes
 from drake_manip.scenario import load_scenario
 
@@ -190,14 +189,13 @@ RESUME_KEYS = ("protocol", "objects_per_run", "seed", "arm", "object_set", "max_
 def resumable_runs(path: Path, header: dict, keys: list[tuple[str, int]]) -> dict[tuple[str, int], list[Attempt]]:
     """The runs of an earlier results.json that this invocation would repeat exactly (every run is a
     function of its settings and (policy, seed)), by key; raises SystemExit naming what differs."""
-    try:
-        old = json.loads(path.read_text())
-        check_resumable(path, old, header, RESUME_KEYS)
+    def parse(old: dict) -> dict[tuple[str, int], list[Attempt]]:
         runs: dict[tuple[str, int], list[Attempt]] = {}
         for a in old["attempts"]:
             runs.setdefault((a["policy"], old["seed"] + a["run"]), []).append(Attempt(**a))
-    except (json.JSONDecodeError, KeyError, TypeError, AttributeError) as e:
-        raise SystemExit(f"{path}: cannot resume from it, not a protocol results file ({type(e).__name__}: {e})") from None
+        return runs
+
+    runs = read_resumable(path, header, RESUME_KEYS, parse, "a protocol results file")
     return {key: attempts for key, attempts in runs.items() if key in keys}
 
 

@@ -1,9 +1,8 @@
 """The RoManNet CLIs end to end on a tiny env: a training run killed with SIGKILL resumes from its
 last checkpoint; flags that contradict the stored run are refused; evaluation writes its report,
 resumes a stopped one to the uninterrupted runs, and on two worker processes gives the sequential
-runs exactly. Only the killed run and the
-evaluation's workers are subprocesses; the rest call the scripts' `main` in this process (each
-fresh interpreter costs seconds of imports on shared cores)."""
+runs exactly. Only the killed run and the evaluation's workers are subprocesses; the rest call the
+scripts' `main` in this process (each fresh interpreter costs seconds of imports on shared cores)."""
 
 import contextlib
 import io
