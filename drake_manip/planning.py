@@ -26,6 +26,8 @@ PRIMITIVES = ("push", "pick", "place", "home")
 PUSH_LENGTH = 0.10
 PRE_HEIGHT = 0.15
 LINE_STEP = 0.025
+LINE_MAX_JUMP = 0.5          # rad, the most any joint may move between two IK points of a line
+LINE_RESEED_NUDGE = 1e-3     # rad added to every joint of a line step's seed on its second try
 TABLE_CLEARANCE = 0.005
 PLACE_FINGERTIP_HEIGHT = 0.02  # a place stops with the fingertips this far above the given surface
 FINGERTIP_BELOW_TCP = 0.01
@@ -192,13 +194,26 @@ class MotionPlanner:
         p_from, p_to = np.asarray(p_from, float), np.asarray(p_to, float)
         yaw = _yaw_of(self.tool_pose(q_start))
         n = max(1, int(np.ceil(np.linalg.norm(p_to - p_from) / LINE_STEP)))
-        qs, q = [q_start], q_start
+        qs = [q_start]
         for s in np.linspace(0, 1, n + 1)[1:]:
-            q = self.solve_pose(p_from + s * (p_to - p_from), yaw, q, symmetric=False)
-            if q is None or np.max(np.abs(q - qs[-1])) > 0.5:
+            q = self._line_step(p_from + s * (p_to - p_from), yaw, qs[-1])
+            if q is None:
                 return None
             qs.append(q)
         return qs
+
+    def _line_step(self, p_WT, yaw: float, q_prev: np.ndarray) -> np.ndarray | None:
+        """The next q of an IK chain, within LINE_MAX_JUMP of q_prev in every joint; None if none.
+
+        Seeded at q_prev itself, SNOPT can leave for another IK branch: an IK solution nearest
+        its seed sits on the edge of the orientation tolerance, and started there SNOPT sometimes
+        takes a large step (a pick lift retracing its approach jumped 3.6 rad). A seed nudged
+        LINE_RESEED_NUDGE off q_prev does not, so that is the second try."""
+        for seed in (q_prev, q_prev + LINE_RESEED_NUDGE):
+            q = self.solve_pose(p_WT, yaw, seed, symmetric=False)
+            if q is not None and np.max(np.abs(q - q_prev)) <= LINE_MAX_JUMP:
+                return q
+        return None
 
     # ---- timing -----------------------------------------------------------------------------
     def joint_move(self, q_from: np.ndarray, q_to: np.ndarray, speed: float = 1.0) -> PiecewisePolynomial:

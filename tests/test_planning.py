@@ -3,9 +3,10 @@
 import numpy as np
 import pytest
 
+from drake_manip import planning
 from drake_manip.planning import (CARRY_SPEED_FRACTION, FINGER_ROOT_CLEARANCE, FINGERTIP_BELOW_TCP,
                                   MID_HEIGHT_MARGIN, RELEASE_CLEARANCE, TABLE_CLEARANCE, MotionPlanner,
-                                  PrimitiveRequest, pick_tcp_height)
+                                  PlanningError, PrimitiveRequest, pick_tcp_height)
 from drake_manip.scenario import EndEffectorConfig, load_scenario
 from drake_manip.systems.gripper import FINGER_GAINS
 
@@ -64,3 +65,18 @@ def test_an_rl_cell_place_eases_the_grip_off_before_opening_and_a_grasping_cell_
     assert ease.ee_ramp == pytest.approx((-2 * rl.max_force / FINGER_GAINS[0], RELEASE_CLEARANCE))
     assert list(phases).index("ease off") == list(phases).index("release") - 1
     assert "ease off" not in place_phases("grasping_cell")
+
+
+def test_a_line_step_reseeds_when_snopt_leaves_for_another_branch(monkeypatch):
+    # A greedy RoManNet test run on 30 blocks ended with this pick judged infeasible 10 times in a
+    # row: seeded at the bottom of the approach, the first lift step jumped 3.6 rad (planning._line_step).
+    planner = MotionPlanner(load_scenario("rl_cell"))
+    request = PrimitiveRequest("pick", (0.639, -0.049, 0.0), np.radians(79))
+    phases = {p.name: p.trajectory for p in planner.plan(request, planner.home_q).phases}
+    approach, lift = phases["approach"], phases["lift"]
+    # the lift retraces the approach on the same IK branch
+    np.testing.assert_allclose(lift.value(lift.end_time()).ravel(), approach.value(0.0).ravel(), atol=0.05)
+    np.testing.assert_allclose(lift.value(0.0).ravel(), approach.value(approach.end_time()).ravel(), atol=1e-9)
+    monkeypatch.setattr(planning, "LINE_RESEED_NUDGE", 0.0)  # no second seed: the case it is for
+    with pytest.raises(PlanningError, match="pick lift"):
+        planner.plan(request, planner.home_q)

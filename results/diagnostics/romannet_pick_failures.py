@@ -5,7 +5,10 @@ and, for every pick, prints whether it succeeded, the planner's status, whether 
 on something and what was lifted, and the nearest object to the pick point (name and horizontal
 distance to its centre), then counts the failures by kind.
 
-    python results/diagnostics/romannet_pick_failures.py [--weights FILE] [--runs 10] [--num-objects 10]
+    python results/diagnostics/romannet_pick_failures.py [--weights FILE] [--runs 10] [--first-run 0] [--num-objects 10]
+
+`--first-run K` starts at test run K (0-based), to look at one run of a long evaluation alone;
+`--save-last DIR` writes each run's last color heightmap there as a PNG.
 """
 
 from __future__ import annotations
@@ -20,6 +23,7 @@ os.environ.setdefault("DRAKE_ALLOW_NETWORK", "none")
 import numpy as np
 import torch
 
+from drake_manip.datasets.base import write_rgb
 from drake_manip.models.romannet import load_romannet
 from drake_manip.rl.agent import Agent
 from drake_manip.rl.training import EVAL_STREAM, act_and_step, episode_seed, make_env, next_prev_q
@@ -42,6 +46,8 @@ def main() -> None:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--weights", type=Path, default=WEIGHTS)
     p.add_argument("--runs", type=int, default=10)
+    p.add_argument("--first-run", type=int, default=0, help="0-based index of the first test run")
+    p.add_argument("--save-last", type=Path, help="folder for each run's last color heightmap (PNG)")
     p.add_argument("--num-objects", type=int, default=10)
     p.add_argument("--seed", type=int, default=0)
     args = p.parse_args()
@@ -49,7 +55,7 @@ def main() -> None:
     env = make_env("clutter", num_objects=args.num_objects, object_seed=args.seed)
     agent = Agent(load_romannet(args.weights, None), None)
     kinds, picks = collections.Counter(), 0
-    for run in range(args.runs):
+    for run in range(args.first_run, args.first_run + args.runs):
         obs, info = env.reset(seed=episode_seed(args.seed, run, EVAL_STREAM))
         prev_q, done = None, False
         while not done:
@@ -73,6 +79,9 @@ def main() -> None:
                   f"{np.degrees(info['theta']):4.0f} deg -> {status}; nearest {name} at {100 * d:.1f} cm"
                   + (f"; lifted {info['lifted_object']}" if info["lifted_object"] else ""))
         print(f"run {run}: {info['done_reason']} after {info['actions']} actions")
+        if args.save_last:
+            args.save_last.mkdir(parents=True, exist_ok=True)
+            write_rgb(args.save_last / f"run{run:02d}_last_color_heightmap.png", obs["color"])
     failed = sum(kinds.values())
     print(f"\npicks {picks}, failed {failed} ({100 * failed / max(picks, 1):.1f} %):")
     for kind, n in kinds.most_common():
