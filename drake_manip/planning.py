@@ -207,7 +207,7 @@ class MotionPlanner:
 
         Seeded at q_prev itself, SNOPT can leave for another IK branch: an IK solution nearest
         its seed sits on the edge of the orientation tolerance, and started there SNOPT sometimes
-        takes a large step (a pick lift retracing its approach jumped 3.6 rad). A seed nudged
+        takes a large step (it did on the first step of a pick lift retracing its approach). A seed nudged
         LINE_RESEED_NUDGE off q_prev does not, so that is the second try."""
         for seed in (q_prev, q_prev + LINE_RESEED_NUDGE):
             q = self.solve_pose(p_WT, yaw, seed, symmetric=False)

@@ -69,7 +69,7 @@ def test_an_rl_cell_place_eases_the_grip_off_before_opening_and_a_grasping_cell_
 
 def test_a_line_step_reseeds_when_snopt_leaves_for_another_branch(monkeypatch):
     # A greedy RoManNet test run on 30 blocks ended with this pick judged infeasible 10 times in a
-    # row: seeded at the bottom of the approach, the first lift step jumped 3.6 rad (planning._line_step).
+    # row: seeded at the bottom of the approach, the first lift step left for another IK branch (planning._line_step).
     planner = MotionPlanner(load_scenario("rl_cell"))
     request = PrimitiveRequest("pick", (0.639, -0.049, 0.0), np.radians(79))
     phases = {p.name: p.trajectory for p in planner.plan(request, planner.home_q).phases}
