@@ -189,7 +189,7 @@ class MotionPlanner:
             return None
         return result.GetSolution(q)[self._q_index]
 
-    def line(self, q_start: np.ndarray, p_from, p_to, theta: float) -> list[np.ndarray] | None:
+    def line(self, q_start: np.ndarray, p_from, p_to) -> list[np.ndarray] | None:
         """IK chain along the straight segment p_from → p_to (tool yaw fixed to the start's)."""
         p_from, p_to = np.asarray(p_from, float), np.asarray(p_to, float)
         yaw = _yaw_of(self.tool_pose(q_start))
@@ -265,7 +265,7 @@ class MotionPlanner:
         return q
 
     def _chain(self, q_start, p_from, p_to, what: str):
-        qs = self.line(q_start, p_from, p_to, 0.0)
+        qs = self.line(q_start, p_from, p_to)
         if qs is None:
             raise PlanningError(f"{what}: the straight line {np.round(p_from, 3).tolist()} → "
                                 f"{np.round(p_to, 3).tolist()} is not reachable")
