@@ -64,6 +64,13 @@ class EndEffectorConfig:
     # at once releases the squeeze in one go and kicked a cube placed on another 2-3 cm sideways,
     # off the stack (results/diagnostics/stacking_oracle.py), so the RL cell eases off.
     release_time: float = 0.0
+    # The two fingers move as one (a coupler constraint, as a linkage-driven gripper like the
+    # Robotiq 2F-140): an off-centre object is centred as they close, and easing off never pulls
+    # it sideways. Independent fingers squeeze it where they meet it, and once the squeeze fades
+    # below the force limit the farther finger drags it back to the centre (2-4 mm in the
+    # stacking oracle, results/diagnostics/stacking_oracle.py --trace). Needs a SAP-based plant
+    # (contact_approximation sap, similar or lagged).
+    coupled_fingers: bool = False
     cup_radius: float = 0.015
     cup_length: float = 0.10
     max_load: float = 15.0
@@ -306,6 +313,9 @@ def validate(s: Scenario, source: str = "<scenario>") -> None:
     _require(ee.pad_modulus >= 0, source, "end_effector.pad_modulus", "0 (rigid) or a modulus in Pa", ee.pad_modulus)
     _require(ee.release_time >= 0, source, "end_effector.release_time", "0 (open at once) or a duration in s",
              ee.release_time)
+    _require(not (ee.coupled_fingers and s.plant.contact_approximation == "tamsi"), source,
+             "end_effector.coupled_fingers", "false with plant.contact_approximation tamsi (a coupler needs SAP)",
+             ee.coupled_fingers)
     cam = s.camera
     _require(cam.width > 0 and cam.height > 0, source, "camera.width/height", "positive sizes",
              (cam.width, cam.height))

@@ -228,6 +228,9 @@ def add_end_effector(plant, parser, scenario: Scenario, arm: ArmModel):
                             cup_half_length=ee.cup_length / 2)
         base, tool = "cup", "tip"
     (instance,) = parser.AddModelsFromString(sdf, "sdf")
+    if ee.type == "parallel_gripper" and ee.coupled_fingers:
+        plant.AddCouplerConstraint(plant.GetJointByName("left_finger_joint", instance),
+                                   plant.GetJointByName("right_finger_joint", instance), 1.0)
     plant.WeldFrames(arm.tool_frame, plant.GetFrameByName(base, instance))
     plant.set_gravity_enabled(instance, False)
     return instance, plant.GetFrameByName(tool, instance)

@@ -66,6 +66,33 @@ def test_place_on_another_cube_raises_the_stack_by_one(rl_two_cubes):
     assert offset < 0.004, f"placed cube {1000 * offset:.1f} mm off the one below"
 
 
+@pytest.mark.parametrize("coupled", [True, False])
+def test_coupled_fingers_centre_an_off_centre_cube_and_set_it_down_where_aimed(coupled):
+    """A pick 8 mm off a cube's centre along the jaw: coupled fingers push the cube to the tool
+    axis as they close; independent ones squeeze it where they meet it (4 mm off when written),
+    which is what shows the coupling at work, and ease off dragging it sideways."""
+    scenario = load_scenario("rl_cell")
+    scenario.objects.set, scenario.objects.count, scenario.objects.drop_box = "cubes", 2, False
+    scenario.end_effector.coupled_fingers = coupled
+    station = build_station(scenario, with_planner=True)
+    simulator = station.create_simulator()
+    _place(station, simulator, 0, [0.5, 0.05])
+    _place(station, simulator, 1, [0.45, -0.12])
+    outcome = run_primitive(station, simulator, "pick", [0.508, 0.05, CUBE], 0.0)  # θ = 0: the jaw opens along x
+    assert outcome.result.status == "done" and outcome.result.grasped, outcome.result.message
+    context = station.plant.GetMyContextFromRoot(simulator.get_context())
+    q_l, q_r = (station.plant.GetJointByName(j, station.end_effector).get_translation(context)
+                for j in ("left_finger_joint", "right_finger_joint"))
+    off_axis = abs(_p(station, simulator, 0)[0] - tool_position(station, simulator.get_context())[0])
+    run_primitive(station, simulator, "place", [0.45, -0.12, CUBE], 0.0)
+    offset = np.linalg.norm(_p(station, simulator, 0)[:2] - _p(station, simulator, 1)[:2])
+    if coupled:
+        assert abs(q_l - q_r) < 5e-4 and off_axis < 0.001, (q_l, q_r, off_axis)
+        assert offset < 0.002, f"placed cube {1000 * offset:.1f} mm off the one below"
+    else:
+        assert abs(q_l - q_r) > 0.004 and off_axis > 0.002, (q_l, q_r, off_axis)
+
+
 def test_push_moves_a_cube_about_ten_centimetres_along_theta():
     station, simulator = _station("rl_cell", 1)
     theta = np.deg2rad(90)

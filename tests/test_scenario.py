@@ -44,6 +44,8 @@ def test_preset_values_follow_the_dissertation_setups():
         ("end_effector: {stroke: -1}", ["end_effector.stroke", "positive"]),
         ("end_effector: {pick_depth: 0.07, finger_length: 0.06}", ["end_effector.pick_depth", "finger_length"]),
         ("end_effector: {pad_modulus: -1.0}", ["end_effector.pad_modulus", "rigid"]),
+        ("end_effector: {coupled_fingers: true}\nplant: {contact_approximation: tamsi}",
+         ["end_effector.coupled_fingers", "tamsi", "SAP"]),
         ("arm: [ur5e]", ["arm", "mapping"]),
         ("camera: {depth_range: [2.0, 1.0]}", ["camera.depth_range", "near < far"]),
     ],

@@ -140,6 +140,9 @@ class PrimitiveEnv(gym.Env):
     """
 
     metadata = {"render_modes": ["rgb_array"], "render_fps": 1}
+    #: A place is worth trying only on an object (the learner's place candidates): true where the
+    #: task builds on objects (stacking), false where a place may go to free table.
+    place_on_objects = False
 
     def __init__(self, scenario: Scenario, *, max_actions: int, n_angles: int = N_ANGLES,
                  max_failed_attempts: int = MAX_FAILED_ATTEMPTS, skip_unreachable: bool = True,

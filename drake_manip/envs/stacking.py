@@ -5,7 +5,9 @@ the depth heightmap over the goal height (`stacking_progress`; a level counts on
 seen at its height, so a cube left leaning on another earns nothing); a place succeeds when that
 height grew, and a step that lowers it is flagged as a progress reversal. The
 task is done when the ground-truth stack (`stack_height` of the cubes not in the gripper) reaches
-the goal; `info` reports both heights.
+the goal; `info` reports both heights. The cell's fingers are coupled (`coupled_fingers`): with
+independent fingers a scripted place on ground truth failed 10 of 51 times, the cube pulled
+sideways as the grip eased off (results/diagnostics/stacking_oracle.py --trace).
 """
 
 from __future__ import annotations
@@ -24,17 +26,21 @@ ACTIONS_PER_LEVEL = 10  # default action cap: this many primitives per block to 
 class BlockStacking(PrimitiveEnv):
     """Stack `num_cubes` cubes into a tower `goal_height` (2..5) high, by picking and placing.
 
-    The cube drop poses come from the seed given to `reset`; other keyword arguments go to
-    `PrimitiveEnv`. The action cap defaults to ACTIONS_PER_LEVEL · (goal_height − 1).
+    The cube drop poses come from the seed given to `reset`; `coupled_fingers` sets the gripper's
+    `end_effector.coupled_fingers` on the cell; other keyword arguments go to `PrimitiveEnv`.
+    The action cap defaults to ACTIONS_PER_LEVEL · (goal_height − 1).
     """
 
+    place_on_objects = True  # a cube placed on the table never raises the stack
+
     def __init__(self, goal_height: int = 4, num_cubes: int = 10, *, scenario: str | Scenario = "rl_cell",
-                 max_actions: int | None = None, **kwargs):
+                 max_actions: int | None = None, coupled_fingers: bool = True, **kwargs):
         if not 2 <= goal_height <= num_cubes:
             raise ValueError(f"goal_height must be in 2..num_cubes ({num_cubes}), got {goal_height}")
         self.goal_height = goal_height
-        super().__init__(task_scenario(scenario, "cubes", num_cubes, 0, False),
-                         max_actions=max_actions or ACTIONS_PER_LEVEL * (goal_height - 1), **kwargs)
+        cell = task_scenario(scenario, "cubes", num_cubes, 0, False)
+        cell.end_effector.coupled_fingers = coupled_fingers
+        super().__init__(cell, max_actions=max_actions or ACTIONS_PER_LEVEL * (goal_height - 1), **kwargs)
 
     def _height_from_depth(self, depth_hm: np.ndarray) -> int:
         return stack_height_from_depth(depth_hm, BLOCK_SIZE, self.obs_workspace.resolution)

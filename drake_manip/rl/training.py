@@ -10,7 +10,8 @@ or learns from actors in other processes (:mod:`drake_manip.rl.actors`), one ite
 experience received.
 
 Actions are chosen among candidates (:func:`candidate_mask`), greedy and explored alike: holding
-an object, only a place; otherwise a pick on an occupied heightmap cell or a push starting on free
+an object, only a place (on an occupied heightmap cell where the env's `place_on_objects` says a
+place is useful only on an object, as in stacking); otherwise a pick on an occupied heightmap cell or a push starting on free
 table 2–6 cm from an object (the push starts at the cell's surface and sweeps 10 cm, so it can
 only move something it starts beside). The net's θ becomes the env's angle bin with
 :func:`~drake_manip.models.romannet.angle_bin`; the executed (binned) θ is what is stored and
@@ -164,16 +165,18 @@ def episode_seed(seed: int, index: int, stream: int = TRAIN_STREAM) -> int:
     return int(np.random.SeedSequence([seed, stream, index]).generate_state(1)[0])
 
 
-def candidate_mask(depth: np.ndarray, holding: bool, resolution: float) -> np.ndarray:
+def candidate_mask(depth: np.ndarray, holding: bool, resolution: float, place_on_objects: bool = False
+                   ) -> np.ndarray:
     """3×H×W bool (PRIMITIVES order) of the actions worth considering (module docstring).
 
-    With nothing visible, push and pick may go anywhere (the env skips them as failed attempts).
+    With nothing visible, push and pick may go anywhere (the env skips them as failed attempts),
+    and so may a place that should go on an object.
     """
     mask = np.zeros((len(PRIMITIVES), *depth.shape), bool)
-    if holding:
-        mask[PRIMITIVES.index("place")] = True
-        return mask
     occupied = depth > FREE_HEIGHT
+    if holding:
+        mask[PRIMITIVES.index("place")] = occupied if place_on_objects and occupied.any() else True
+        return mask
     if not occupied.any():
         mask[[PRIMITIVES.index("push"), PRIMITIVES.index("pick")]] = True
         return mask
@@ -216,7 +219,8 @@ def act_and_step(env: PrimitiveEnv, agent: Agent, obs: dict, info: dict, prev_q:
 
     Returns (the agent's :class:`Action`, next observation, terminated, truncated, next info).
     """
-    mask = candidate_mask(obs["depth"], bool(info["objects_held"]), env.obs_workspace.resolution)
+    mask = candidate_mask(obs["depth"], bool(info["objects_held"]), env.obs_workspace.resolution,
+                          env.place_on_objects)
     if exclude is not None and (mask & ~exclude).any():
         mask &= ~exclude
     action = agent.act((obs["color"], obs["depth"]), prev_q, explorer, rng, mask, angle_rate)

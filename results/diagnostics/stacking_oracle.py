@@ -8,12 +8,16 @@ from ground truth and from depth, the place point's offset from the top cube's c
 place success and completion over the episodes: what a perfect pixel-and-angle choice gets.
 
     python results/diagnostics/stacking_oracle.py [--episodes 5] [--goal-height 4] [--seed 0] \
-        [--place-fingertip-height 0.02] [--weights FILE]
+        [--place-fingertip-height 0.02] [--weights FILE] [--trace] [--independent-fingers]
 
 `--weights` plays the greedy RoManNet policy of those weights instead (the evaluation's policy and
 episode seeds) and prints the same offsets of its places from the tallest column's top cube, and
 the angle it placed at against that cube's yaw: whether a learner's failed place missed the stack
 or landed on it and fell.
+
+`--trace` follows the column's cubes through every place and the move home after it, and for a
+place after which the column is lower prints when a column cube first moved (more than 3 mm),
+in which planner phase, with the tool's and the held cube's height then: what knocked it.
 
 `--place-fingertip-height` overrides `planning.PLACE_FINGERTIP_HEIGHT` (where a place stops the
 fingertips above the surface) for this process, to see whether the place height is what fails.
@@ -59,6 +63,60 @@ def yaw_error(theta: float, yaw: float) -> float:
     return min(d, 90.0 - d)
 
 
+class ColumnTrace:
+    """Samples, after every simulator advance of one env step, the planner's phase and the poses
+    of a column's cubes, the held cubes and the tool (hooked in through the env's ejection callback)."""
+
+    MOVED = 0.003  # m: a column cube this far from where the step began has been knocked
+
+    def __init__(self, env: BlockStacking):
+        self.env = env
+        self.planner = env.station.diagram.GetSubsystemByName("planner")
+        self.column: list[int] = []
+        self.samples: list[tuple] = []
+        park = env._park_ejected
+
+        def park_and_sample() -> None:
+            park()
+            self._sample()
+        env._park_ejected = park_and_sample
+
+    def start(self, column: list[int], held: list[int]) -> None:
+        self.column, self.held, self.samples, self.at_ease_off = list(column), list(held), [], None
+        self.start_p = self.env._positions()[self.column]
+
+    def _sample(self) -> None:
+        root = self.env.simulator.get_context()
+        ex = self.planner.GetMyContextFromRoot(root).get_abstract_state(0).get_value()
+        phase = ex.phases[0].name if ex.phases else "idle"
+        p_WO = self.env._positions()
+        tool_z = self.env.station.tool_frame.CalcPoseInWorld(self.env._plant_context()).translation()[2]
+        held_z = min((p_WO[i, 2] for i in self.held), default=float("nan"))
+        self.samples.append((root.get_time(), phase, p_WO[self.column].copy(), tool_z, held_z))
+        if phase == "ease off" and self.at_ease_off is None:
+            plant, context = self.env.station.plant, self.env._plant_context()
+            q_l, q_r = (plant.GetJointByName(j, self.env.station.end_effector).get_translation(context)
+                        for j in ("left_finger_joint", "right_finger_joint"))
+            held = self.held[0] if self.held else None
+            offset = 1000 * np.linalg.norm(p_WO[held, :2] - p_WO[self.column[-1], :2]) if held is not None else np.nan
+            R = self.env._bodies[held].EvalPoseInWorld(context).rotation().matrix() if held is not None else np.eye(3)
+            tilt = math.degrees(math.acos(min(1.0, np.max(np.abs(R[2])))))
+            self.at_ease_off = (f"at ease off: fingers {1000 * q_l:.1f} / {1000 * q_r:.1f} mm from the tool axis, "
+                                f"held cube {offset:.1f} mm from the column top's centre, tilted {tilt:.1f}°, "
+                                f"its bottom {1000 * (held_z - BLOCK_SIZE / 2 - self.start_p[-1, 2] - BLOCK_SIZE / 2):.1f} mm above the column top")
+
+    def first_knock(self) -> str:
+        """When and in which phase a column cube first moved MOVED from its start, or '-'."""
+        for t, phase, p, tool_z, held_z in self.samples:
+            moved = np.linalg.norm(p - self.start_p, axis=1)
+            if moved.max() > self.MOVED:
+                level = int(np.argmax(moved)) + 1
+                return (f"column cube at level {level} of {len(self.column)} moved {1000 * moved.max():.0f} mm "
+                        f"in phase '{phase}' (tool z {tool_z:.3f} m, held cube centre z {held_z:.3f} m, "
+                        f"column top centre z {self.start_p[-1, 2]:.3f} m)")
+        return "no column cube moved"
+
+
 def main() -> None:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--episodes", type=int, default=5)
@@ -66,14 +124,19 @@ def main() -> None:
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--place-fingertip-height", type=float, default=planning.PLACE_FINGERTIP_HEIGHT)
     p.add_argument("--weights", type=Path, help="play these RoManNet weights greedily instead of the oracle")
+    p.add_argument("--trace", action="store_true", help="say what knocked the column in a failed place")
+    p.add_argument("--independent-fingers", action="store_true",
+                   help="the stacking cell as before session 17: fingers not coupled (end_effector.coupled_fingers off)")
     args = p.parse_args()
     torch.set_num_threads(1)
     agent = Agent(load_romannet(args.weights, None), None) if args.weights else None
     print(f"policy: {args.weights or 'oracle'}")
     planning.PLACE_FINGERTIP_HEIGHT = args.place_fingertip_height
     print(f"place fingertip height {args.place_fingertip_height} m")
-    env = BlockStacking(args.goal_height, 10)
+    print(f"coupled fingers: {not args.independent_fingers}")
+    env = BlockStacking(args.goal_height, 10, coupled_fingers=not args.independent_fingers)
     z_table = env.obs_workspace.z_table
+    trace = ColumnTrace(env) if args.trace else None
     places = place_successes = completed = failed_simulations = 0
     for episode in range(args.episodes):
         obs, info = env.reset(seed=episode_seed(args.seed, episode, EVAL_STREAM))
@@ -90,6 +153,8 @@ def main() -> None:
             if agent is None and not held and not others:
                 print(f"episode {episode}: no loose cube left in the workspace", flush=True)
                 break
+            if trace is not None:
+                trace.start(target, held)
             try:
                 if agent is not None:
                     action, obs, terminated, truncated, info = act_and_step(env, agent, obs, info, prev_q)
@@ -116,6 +181,10 @@ def main() -> None:
                 offset = np.linalg.norm(np.array(info["p_W"][:2]) - p_WO[target[-1], :2])
                 line += (f" place {1000 * offset:.1f} mm from the top cube's centre (column of {len(target)}), "
                          f"angle off by {yaw_error(info['theta'], yaws[target[-1]]):.0f}°")
+                if trace is not None:
+                    line += f"\n    {trace.at_ease_off}"
+                if trace is not None and info["stack_height"] <= len(target):
+                    line += f"\n    failed place: {trace.first_knock()}"
             print(line, flush=True)
         if done:
             completed += info["done_reason"] == "task_done"

@@ -213,6 +213,9 @@ def test_candidate_mask():
     assert push_row[38] and push_row[20] and not push_row[40] and not push_row[5]
     held = candidate_mask(depth, True, 0.002)
     assert held[PLACE].all() and not held[[PUSH, PICK]].any()
+    on_objects = candidate_mask(depth, True, 0.002, place_on_objects=True)
+    assert np.array_equal(on_objects[PLACE], depth > 0.005) and not on_objects[[PUSH, PICK]].any()
+    assert candidate_mask(np.zeros_like(depth), True, 0.002, place_on_objects=True)[PLACE].all()
     empty = candidate_mask(np.zeros_like(depth), False, 0.002)
     assert empty[[PUSH, PICK]].all() and not empty[PLACE].any()
 
