@@ -9,11 +9,15 @@ The gripper stopping before fully closed is reported by the planner (`PrimitiveR
 from __future__ import annotations
 
 import numpy as np
+from scipy import ndimage
 
 from drake_manip.scenario import BinConfig
 
 PUSH_MIN_CELLS = 300
 PUSH_MIN_DELTA = 0.01
+#: Where a level above the first looks for the table around its top face: a band this far (in
+#: blocks) beyond the face's bounding box, past what an offset or turned block below leaves exposed.
+RING = (0.4, 0.6)
 
 
 def object_lifted(z_before: float, z_after: float, min_rise: float = 0.05) -> bool:
@@ -70,16 +74,40 @@ def stack_height_from_depth(depth_heightmap: np.ndarray, block_size: float, cell
     """Observable: blocks in the tallest stack, from the heights of a depth heightmap (metres above
     the table, cells `cell_size` metres square).
 
-    Level k counts when a flat top is seen there: at least `face_fraction` of a block's face in cells
-    within a quarter block of k blocks high. A corner reaching that high does not count, so a block
-    left leaning against another (a tilted face spans a band of heights) does not add a level.
+    Level k counts when a flat top is seen there: one connected patch of at least `face_fraction`
+    of a block's face in cells within a quarter block of k blocks high. A corner reaching that
+    high does not count, so a block left leaning against another (a tilted face spans a band of
+    heights) does not add a level. Above the first level the patch must also stand alone, as a
+    column's top does (:func:`_stands_alone`): a block bridging two others, or one on such a
+    bridge, is not a column (:func:`stack_columns`), though its top is as flat.
     """
     if depth_heightmap.ndim != 2:
         raise ValueError(f"expected a 2-D depth heightmap, got shape {depth_heightmap.shape}")
-    heights = np.nan_to_num(depth_heightmap, nan=0.0).ravel() / block_size
+    heights = np.nan_to_num(depth_heightmap, nan=0.0) / block_size
     levels = np.round(heights)
     flat = np.abs(heights - levels) <= 0.25
-    counts = np.bincount(levels[flat & (levels >= 1)].astype(int))
     min_cells = face_fraction * (block_size / cell_size) ** 2
-    seen = np.flatnonzero(counts >= min_cells)
-    return int(seen[-1]) if seen.size else 0
+    for k in range(int(levels.max()), 0, -1):
+        patches, n = ndimage.label(flat & (levels == k))
+        sizes = np.bincount(patches.ravel(), minlength=n + 1)
+        for label in np.flatnonzero(sizes[1:] >= min_cells) + 1:
+            if k == 1 or _stands_alone(patches == label, heights, block_size / cell_size):
+                return k
+    return 0
+
+
+def _stands_alone(patch: np.ndarray, heights: np.ndarray, cells_per_block: float) -> bool:
+    """No two opposite sides of `patch` blocked, looking in the RING band beyond its bounding box
+    for table (below half a block on 80 % of a side's cells): a bridge's top has its supports on
+    opposite sides, a column's top at most neighbours. A side cut off by the heightmap's edge is
+    not seen, so it counts as blocked."""
+    rows, cols = np.flatnonzero(patch.any(axis=1)), np.flatnonzero(patch.any(axis=0))
+    near, far = (int(round(f * cells_per_block)) for f in RING)
+    r0, r1, c0, c1 = rows[0], rows[-1], cols[0], cols[-1]
+    h, w = heights.shape
+    sides = (heights[max(r0 - far, 0):max(r0 - near, 0), c0:c1 + 1],
+             heights[min(r1 + near, h):min(r1 + far, h), c0:c1 + 1],
+             heights[r0:r1 + 1, max(c0 - far, 0):max(c0 - near, 0)],
+             heights[r0:r1 + 1, min(c1 + near, w):min(c1 + far, w)])
+    clear = [side.size > 0 and np.mean(side < 0.5) >= 0.8 for side in sides]
+    return (clear[0] or clear[1]) and (clear[2] or clear[3])

@@ -72,3 +72,21 @@ def test_a_block_leaning_on_another_adds_no_level_but_a_flat_one_offset_by_a_cen
     hm[100:125, 125:155] = 0
     hm[105:130, 105:130] = 2 * B + 0.003  # resting flat on it, 1 cm off its centre, 3 mm high
     assert stack_height_from_depth(hm, B, CELL) == 2
+
+
+def test_a_block_bridging_two_others_adds_no_level_but_a_column_beside_one_neighbour_does():
+    hm = np.zeros((224, 224), np.float32)
+    bases = [[0.0, 0.0, B / 2], [0.06, 0.0, B / 2]]  # two blocks 1 cm apart, a third across the gap
+    hm[100:125, 83:108] = B
+    hm[100:125, 113:138] = B
+    hm[100:125, 98:123] = 2 * B
+    assert stack_height(bases + [[0.03, 0.0, 1.5 * B]], B, 0.0) == 1
+    assert stack_height_from_depth(hm, B, CELL) == 1
+    hm[:] = 0
+    hm[100:125, 100:125] = 2 * B  # a column of two, with a block touching it on one side
+    hm[100:125, 125:150] = B
+    assert stack_height_from_depth(hm, B, CELL) == 2
+    hm[75:100, 100:125] = B  # ... and on a second, adjacent side
+    assert stack_height_from_depth(hm, B, CELL) == 2
+    hm[100:125, 75:100] = B  # ... and on the side opposite the first: no longer told from a bridge's top
+    assert stack_height_from_depth(hm, B, CELL) == 1
