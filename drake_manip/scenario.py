@@ -67,9 +67,9 @@ class EndEffectorConfig:
     # The two fingers move as one (a coupler constraint, as a linkage-driven gripper like the
     # Robotiq 2F-140): an off-centre object is centred as they close, and easing off never pulls
     # it sideways. Independent fingers squeeze it where they meet it, and once the squeeze fades
-    # below the force limit the farther finger drags it back to the centre (2-4 mm in the
-    # stacking oracle, results/diagnostics/stacking_oracle.py --trace). Needs a SAP-based plant
-    # (contact_approximation sap, similar or lagged).
+    # below the force limit the farther finger drags it back to the centre (the fingers stood up
+    # to 5.7 mm off the tool axis in results/diagnostics/stacking_oracle.py --trace). Needs a
+    # SAP-based plant (contact_approximation sap, similar or lagged).
     coupled_fingers: bool = False
     cup_radius: float = 0.015
     cup_length: float = 0.10

@@ -11,9 +11,9 @@ experience received.
 
 Actions are chosen among candidates (:func:`candidate_mask`), greedy and explored alike: holding
 an object, only a place (on an occupied heightmap cell where the env's `place_on_objects` says a
-place is useful only on an object, as in stacking); otherwise a pick on an occupied heightmap cell or a push starting on free
-table 2–6 cm from an object (the push starts at the cell's surface and sweeps 10 cm, so it can
-only move something it starts beside). The net's θ becomes the env's angle bin with
+place is useful only on an object, as in stacking); otherwise a pick on an occupied heightmap
+cell or a push starting on free table 2–6 cm from an object (the push starts at the cell's
+surface and sweeps 10 cm, so it can only move something it starts beside). The net's θ becomes the env's angle bin with
 :func:`~drake_manip.models.romannet.angle_bin`; the executed (binned) θ is what is stored and
 learnt. ``angle_head`` "bins" trains nets with a Q map per env angle bin instead of an angle head
 (:mod:`drake_manip.models.romannet`). Besides the explorer's
