@@ -42,6 +42,7 @@ from drake_manip.systems.suction import SuctionCup, SuctionTarget
 
 RENDERER = "vtk"
 PALM_HEIGHT = 0.03
+FINGER_JOINTS = ("left_finger_joint", "right_finger_joint")  # the parallel gripper's, in parallel_gripper.sdf
 DROP_BOX_HEIGHT = 0.3  # taller than the pile of dropped objects, so none escapes over the walls
 
 
@@ -89,13 +90,20 @@ class Station:
                 context, np.concatenate([q0, np.zeros_like(q0)]))
             self.diagram.GetInputPort("end_effector_command").FixValue(context, [_open_command(self.scenario)])
         if ee.type == "parallel_gripper":
-            for joint in ("left_finger_joint", "right_finger_joint"):
+            for joint in FINGER_JOINTS:
                 self.plant.GetJointByName(joint, self.end_effector).set_translation(
                     plant_context, ee.stroke / 2)
 
     def initial_q(self) -> np.ndarray:
         """The arm's start configuration: the scenario's `initial_q`, else the arm's home."""
         return _initial_q(self.scenario, self.arm)
+
+    def finger_positions(self, context) -> tuple[float, float]:
+        """(left, right): each parallel-gripper finger's inner face distance from the centre plane
+        (m) in the root `context`; their sum is the opening width."""
+        plant_context = self.plant.GetMyContextFromRoot(context)
+        return tuple(self.plant.GetJointByName(j, self.end_effector).get_translation(plant_context)
+                     for j in FINGER_JOINTS)
 
     def object_body(self, i: int):
         """The free body of object i."""
@@ -229,8 +237,7 @@ def add_end_effector(plant, parser, scenario: Scenario, arm: ArmModel):
         base, tool = "cup", "tip"
     (instance,) = parser.AddModelsFromString(sdf, "sdf")
     if ee.type == "parallel_gripper" and ee.coupled_fingers:
-        plant.AddCouplerConstraint(plant.GetJointByName("left_finger_joint", instance),
-                                   plant.GetJointByName("right_finger_joint", instance), 1.0)
+        plant.AddCouplerConstraint(*(plant.GetJointByName(j, instance) for j in FINGER_JOINTS), 1.0)
     plant.WeldFrames(arm.tool_frame, plant.GetFrameByName(base, instance))
     plant.set_gravity_enabled(instance, False)
     return instance, plant.GetFrameByName(tool, instance)

@@ -16,9 +16,10 @@ from drake_manip.station import build_station
 CUBE = 0.05
 
 
-def _station(preset: str, count: int, object_set: str = "cubes"):
+def _station(preset: str, count: int, object_set: str = "cubes", coupled_fingers: bool = False):
     scenario = load_scenario(preset)
     scenario.objects.set, scenario.objects.count, scenario.objects.drop_box = object_set, count, False
+    scenario.end_effector.coupled_fingers = coupled_fingers
     station = build_station(scenario, with_planner=True)
     return station, station.create_simulator()
 
@@ -71,18 +72,12 @@ def test_coupled_fingers_centre_an_off_centre_cube_and_set_it_down_where_aimed(c
     """A pick 8 mm off a cube's centre along the jaw: coupled fingers push the cube to the tool
     axis as they close; independent ones squeeze it where they meet it (4 mm off when written),
     which is what shows the coupling at work, and ease off dragging it sideways."""
-    scenario = load_scenario("rl_cell")
-    scenario.objects.set, scenario.objects.count, scenario.objects.drop_box = "cubes", 2, False
-    scenario.end_effector.coupled_fingers = coupled
-    station = build_station(scenario, with_planner=True)
-    simulator = station.create_simulator()
+    station, simulator = _station("rl_cell", 2, coupled_fingers=coupled)
     _place(station, simulator, 0, [0.5, 0.05])
     _place(station, simulator, 1, [0.45, -0.12])
     outcome = run_primitive(station, simulator, "pick", [0.508, 0.05, CUBE], 0.0)  # θ = 0: the jaw opens along x
     assert outcome.result.status == "done" and outcome.result.grasped, outcome.result.message
-    context = station.plant.GetMyContextFromRoot(simulator.get_context())
-    q_l, q_r = (station.plant.GetJointByName(j, station.end_effector).get_translation(context)
-                for j in ("left_finger_joint", "right_finger_joint"))
+    q_l, q_r = station.finger_positions(simulator.get_context())
     off_axis = abs(_p(station, simulator, 0)[0] - tool_position(station, simulator.get_context())[0])
     run_primitive(station, simulator, "place", [0.45, -0.12, CUBE], 0.0)
     offset = np.linalg.norm(_p(station, simulator, 0)[:2] - _p(station, simulator, 1)[:2])

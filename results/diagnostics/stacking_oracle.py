@@ -92,11 +92,10 @@ class ColumnTrace:
         p_WO = self.env._positions()
         tool_z = self.env.station.tool_frame.CalcPoseInWorld(self.env._plant_context()).translation()[2]
         held_z = min((p_WO[i, 2] for i in self.held), default=float("nan"))
-        self.samples.append((root.get_time(), phase, p_WO[self.column].copy(), tool_z, held_z))
+        self.samples.append((phase, p_WO[self.column].copy(), tool_z, held_z))
         if phase == "ease off" and self.at_ease_off is None:
-            plant, context = self.env.station.plant, self.env._plant_context()
-            q_l, q_r = (plant.GetJointByName(j, self.env.station.end_effector).get_translation(context)
-                        for j in ("left_finger_joint", "right_finger_joint"))
+            context = self.env._plant_context()
+            q_l, q_r = self.env.station.finger_positions(root)
             held = self.held[0] if self.held else None
             offset = 1000 * np.linalg.norm(p_WO[held, :2] - p_WO[self.column[-1], :2]) if held is not None else np.nan
             R = self.env._bodies[held].EvalPoseInWorld(context).rotation().matrix() if held is not None else np.eye(3)
@@ -106,8 +105,8 @@ class ColumnTrace:
                                 f"its bottom {1000 * (held_z - BLOCK_SIZE / 2 - self.start_p[-1, 2] - BLOCK_SIZE / 2):.1f} mm above the column top")
 
     def first_knock(self) -> str:
-        """When and in which phase a column cube first moved MOVED from its start, or '-'."""
-        for t, phase, p, tool_z, held_z in self.samples:
+        """In which phase, and with the tool and held cube where, a column cube first moved MOVED."""
+        for phase, p, tool_z, held_z in self.samples:
             moved = np.linalg.norm(p - self.start_p, axis=1)
             if moved.max() > self.MOVED:
                 level = int(np.argmax(moved)) + 1
