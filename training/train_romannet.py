@@ -38,7 +38,7 @@ from drake_manip.checkpoint import load_checkpoint  # noqa: E402
 from drake_manip.parallel import RAY_HINT  # noqa: E402
 from drake_manip.rl.actors import SYNC_EVERY, ActorPool  # noqa: E402
 from drake_manip.rl.training import (  # noqa: E402
-    ANGLE_HEADS, CHECKPOINT, EXPLORATIONS, NETWORKS, REWARDS, TASKS, TrainConfig, Trainer, stored_config,
+    ANGLE_HEADS, BOOTSTRAPS, CHECKPOINT, EXPLORATIONS, NETWORKS, REWARDS, TASKS, TrainConfig, Trainer, stored_config,
 )
 
 #: Flags that set TrainConfig fields (same names); given with --resume they must match the stored run.
@@ -87,6 +87,10 @@ def parse_args(argv=None) -> argparse.Namespace:
     p.add_argument("--angle-head", choices=ANGLE_HEADS,
                    help="'regression': an angle map per net, as the dissertation (default); 'bins': a Q map "
                         "per angle bin")
+    p.add_argument("--bootstrap", choices=BOOTSTRAPS,
+                   help="actions of the next state whose max Q a target takes: 'candidates' (those an action "
+                        "could be chosen among, default) or 'all' (every pixel of the three maps; runs saved "
+                        "before it existed used it)")
     args = p.parse_args(argv)
     if args.actors is None and args.ray_address is not None:
         p.error("--ray-address needs --actors")

@@ -2,7 +2,10 @@
 
 Target, ``E = R(s_t+1, a_t) + η·γ·R(s_t+2, a_t+1)``, γ = 0.5, η = 1 only when the current reward is
 positive (and the episode went on). The next reward is unknown when a transition is learned, so it
-is estimated by the current network's largest Q over all three maps of s_t+1. Targets are
+is estimated by the current network's largest Q over the actions of s_t+1 that the transition
+stores as candidates (every action of the three maps, for transitions stored without them: Q
+where nothing is ever tried, such as a place on the bare table in stacking, is never trained, and
+its max inflated every stacking target). Targets are
 recomputed from the current network every time a transition is sampled (never stored): a stored
 target goes stale as the network changes. The estimate runs in eval mode, without gradients. For
 PAC-RoManNet, s_t+1's previous-action channel is the executed net's Q map on s_t, recomputed the
@@ -213,9 +216,22 @@ class Agent:
                         rows = (executed == p).nonzero().flatten()
                         taken = bootstrap[rows]
                         next_prev[rows] = self.model.forward_primitive(PRIMITIVES[p], obs[taken], prev_q[taken]).value
-                outputs = self.model(next_obs, next_prev)
-                next_max_q[bootstrap] = torch.stack([outputs[p].q.amax(dim=(1, 2, 3)) for p in PRIMITIVES]).amax(dim=0)
+                next_max_q[bootstrap] = self._candidate_max_q(next_obs, next_prev, batch.next_candidates[chosen])
         return compute_target(reward, next_max_q, done, self.gamma)
+
+    def _candidate_max_q(self, obs: torch.Tensor, prev_q: torch.Tensor | None, candidates: np.ndarray) -> torch.Tensor:
+        """max Q over each observation's candidate actions (B×3×H×W bool), running only the nets
+        that have a candidate: after a pick that holds its object only PlaceNet, for example."""
+        best = torch.full((obs.shape[0],), -math.inf, device=self.device)
+        allowed = torch.from_numpy(candidates).to(self.device)
+        for p, primitive in enumerate(PRIMITIVES):
+            rows = allowed[:, p].flatten(1).any(dim=1).nonzero().flatten()
+            if not rows.numel():
+                continue
+            q = self.model.forward_primitive(primitive, obs[rows], None if prev_q is None else prev_q[rows]).q
+            q = q.masked_fill(~allowed[rows, p, None], -math.inf)
+            best[rows] = torch.maximum(best[rows], q.amax(dim=(1, 2, 3)))
+        return torch.where(torch.isfinite(best), best, torch.zeros_like(best))
 
     def learn(self, batch: Batch) -> LearnStep:
         """One SGD step on ``batch`` (module docstring): returns the loss and the TD errors."""

@@ -9,7 +9,8 @@ items get the largest priority seen so far, so each is replayed soon. Importance
 
 Storage is compact and preallocated (numpy zeros, so untouched capacity costs no memory until
 written): colour heightmaps uint8, depth heightmaps float16 metres (2 bytes like uint16 mm, but
-finer: below 0.25 mm error up to 0.5 m), PAC's previous Q map float16. ``state_dict()`` holds only
+finer: below 0.25 mm error up to 0.5 m), PAC's previous Q map float16, the next state's candidate
+actions as packed bits (19 kB per 224×224 transition). ``state_dict()`` holds only
 numpy arrays, so :meth:`RankBasedReplay.save` writes a plain ``.npz`` loaded with
 ``allow_pickle=False``, deflate-compressed: heightmaps of a table with a few blocks shrink about
 30-fold (ClutterRemoval heightmaps: 502 kB per transition raw, 17.6 kB compressed, 2.4 ms per
@@ -36,7 +37,9 @@ DEFAULT_BETA = 0.5
 class Transition:
     """One step: heightmaps before (color H×W×3 uint8, depth H×W metres), the executed action
     (primitive name, pixel, θ), its reward R(s_t+1, a_t), the heightmaps after, whether the episode
-    ended there, and for PAC-RoManNet the previous action's Q map that was fed with ``color/depth``."""
+    ended there, for PAC-RoManNet the previous action's Q map that was fed with ``color/depth``, and
+    the actions the learner may bootstrap over in the next state (3×H×W bool, PRIMITIVES order;
+    None: every action)."""
 
     color: np.ndarray
     depth: np.ndarray
@@ -49,6 +52,7 @@ class Transition:
     next_depth: np.ndarray
     done: bool
     prev_q: np.ndarray | None = None
+    next_candidates: np.ndarray | None = None
 
 
 @dataclass
@@ -67,6 +71,7 @@ class Batch:
     next_depth: np.ndarray
     done: np.ndarray
     prev_q: np.ndarray | None
+    next_candidates: np.ndarray
     indices: np.ndarray
     weights: np.ndarray
 
@@ -81,7 +86,13 @@ def _layout(shape: tuple[int, int], with_prev_q: bool) -> dict[str, tuple[tuple[
     }
     if with_prev_q:
         layout["prev_q"] = (shape, np.float16)
+    layout["next_candidates"] = ((_packed_size(shape),), np.uint8)
     return layout
+
+
+def _packed_size(shape: tuple[int, int]) -> int:
+    """Bytes of a 3×H×W bool mask packed 8 cells to a byte."""
+    return -(-len(PRIMITIVES) * shape[0] * shape[1] // 8)
 
 
 class RankBasedReplay:
@@ -124,6 +135,14 @@ class RankBasedReplay:
         if transition.primitive not in PRIMITIVES:
             raise ValueError(f"unknown primitive {transition.primitive!r}; expected one of {PRIMITIVES}")
         values["primitive"] = PRIMITIVES.index(transition.primitive)
+        candidates = transition.next_candidates
+        mask_shape = (len(PRIMITIVES), *self.shape)
+        if candidates is None:
+            candidates = np.ones(mask_shape, bool)
+        elif np.shape(candidates) != mask_shape or np.asarray(candidates).dtype != np.bool_:
+            raise ValueError(f"next_candidates: expected bool {mask_shape}, got {np.asarray(candidates).dtype} "
+                             f"{np.shape(candidates)}")
+        values["next_candidates"] = np.packbits(candidates, axis=None)
         if not (0 <= transition.row < self.shape[0] and 0 <= transition.col < self.shape[1]):
             raise ValueError(f"action pixel ({transition.row}, {transition.col}) lies outside the {self.shape} heightmap")
         checked = {}
@@ -166,6 +185,9 @@ class RankBasedReplay:
         weights = (self._size * probability[ranks]) ** -beta / (self._size * probability[-1]) ** -beta
         arrays = {name: a[indices] for name, a in self._data.items()}
         arrays.setdefault("prev_q", None)
+        cells = len(PRIMITIVES) * self.shape[0] * self.shape[1]
+        arrays["next_candidates"] = np.unpackbits(arrays["next_candidates"], axis=1, count=cells).astype(bool).reshape(
+            len(indices), len(PRIMITIVES), *self.shape)
         return Batch(**arrays, indices=indices.astype(np.int64), weights=weights.astype(np.float32))
 
     def update_priorities(self, indices: np.ndarray, td_errors: np.ndarray) -> None:
@@ -193,13 +215,17 @@ class RankBasedReplay:
         return state
 
     def load_state_dict(self, state) -> None:
-        """Restore a :meth:`state_dict` of a buffer with the same capacity, shape and prev_q setting."""
+        """Restore a :meth:`state_dict` of a buffer with the same capacity, shape and prev_q setting;
+        a state saved before next_candidates were stored gets every action as a candidate."""
         mine = (self.capacity, self.shape, self.with_prev_q)
         theirs = (int(state["capacity"]), tuple(int(v) for v in state["shape"]), bool(state["with_prev_q"]))
         if mine != theirs:
             raise ValueError(f"state is of a buffer with (capacity, shape, with_prev_q) = {theirs}, this one is {mine}")
         size = int(state["size"])
         for name, array in self._data.items():
+            if name == "next_candidates" and f"data/{name}" not in state:
+                array[:size] = 255
+                continue
             stored = state[f"data/{name}"]
             if stored.shape != (size, *array.shape[1:]) or stored.dtype != array.dtype:
                 expected = (size, *array.shape[1:])

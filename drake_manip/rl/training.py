@@ -72,6 +72,7 @@ REWARDS = ("base", "tp", "tpg")
 EXPLORATIONS = ("egreedy", "lae")
 NETWORKS = ("romannet", "pac")
 ANGLE_HEADS = ("regression", "bins")
+BOOTSTRAPS = ("candidates", "all")
 
 CHECKPOINT = "checkpoint.safetensors"
 WEIGHTS = "romannet.safetensors"
@@ -98,7 +99,10 @@ class TrainConfig:
     ``num_objects`` is the clutter objects / stacking cubes / suction items (arrangements: set by
     ``case``); ``object_set`` None keeps the env's default; ``max_actions`` None the env's cap;
     ``angle_exploration`` the probability of a drawn θ on a greedy action (module docstring);
-    ``angle_head`` "regression" (the dissertation's angle map) or "bins" (a Q map per angle bin).
+    ``angle_head`` "regression" (the dissertation's angle map) or "bins" (a Q map per angle bin);
+    ``bootstrap`` the actions of s_t+1 whose max Q the target takes: "candidates" (those
+    :func:`candidate_mask` allows there) or "all" (every action of the three maps, as runs before
+    session 18 did).
     """
 
     task: str = "clutter"
@@ -118,10 +122,11 @@ class TrainConfig:
     curve_window: int = 50
     angle_exploration: float = 0.25
     angle_head: str = "regression"
+    bootstrap: str = "candidates"
 
     def __post_init__(self) -> None:
         for name, allowed in (("task", TASKS), ("reward", REWARDS), ("exploration", EXPLORATIONS), ("network", NETWORKS),
-                              ("angle_head", ANGLE_HEADS)):
+                              ("angle_head", ANGLE_HEADS), ("bootstrap", BOOTSTRAPS)):
             if getattr(self, name) not in allowed:
                 raise ValueError(f"{name} must be one of {allowed}, got {getattr(self, name)!r}")
         if min(self.batch_size, self.replay_capacity, self.curve_window, self.num_objects) < 1:
@@ -131,7 +136,7 @@ class TrainConfig:
 
 
 #: Values of TrainConfig fields added after runs were saved without them: what those runs used.
-LEGACY_CONFIG = {"angle_exploration": 0.0, "angle_head": "regression"}
+LEGACY_CONFIG = {"angle_exploration": 0.0, "angle_head": "regression", "bootstrap": "all"}
 
 
 def stored_config(config: Mapping[str, object]) -> TrainConfig:
@@ -186,6 +191,11 @@ def candidate_mask(depth: np.ndarray, holding: bool, resolution: float, place_on
     return mask
 
 
+def env_candidates(env: PrimitiveEnv, obs: dict, info: dict) -> np.ndarray:
+    """:func:`candidate_mask` of an observation of `env` and the info that came with it."""
+    return candidate_mask(obs["depth"], bool(info["objects_held"]), env.obs_workspace.resolution, env.place_on_objects)
+
+
 def failed_action_mask(shape: tuple[int, int], failed: list[tuple[int, int, int]], radius: int) -> np.ndarray:
     """3×H×W bool (PRIMITIVES order): True within `radius` cells of each failed (primitive index,
     row, col), the actions a greedy test run with `avoid_repeats` leaves out."""
@@ -219,8 +229,7 @@ def act_and_step(env: PrimitiveEnv, agent: Agent, obs: dict, info: dict, prev_q:
 
     Returns (the agent's :class:`Action`, next observation, terminated, truncated, next info).
     """
-    mask = candidate_mask(obs["depth"], bool(info["objects_held"]), env.obs_workspace.resolution,
-                          env.place_on_objects)
+    mask = env_candidates(env, obs, info)
     if exclude is not None and (mask & ~exclude).any():
         mask &= ~exclude
     action = agent.act((obs["color"], obs["depth"]), prev_q, explorer, rng, mask, angle_rate)
@@ -236,13 +245,14 @@ def next_prev_q(agent: Agent, action: Action) -> np.ndarray | None:
 
 
 def step_transition(agent: Agent, obs: dict, prev_q: np.ndarray | None, action: Action, info: dict, reward: float,
-                    next_obs: dict, terminated: bool) -> Transition:
+                    next_obs: dict, terminated: bool, next_candidates: np.ndarray | None = None) -> Transition:
     """The replay transition of one executed step: `info` is the step's, `prev_q` what PAC-RoManNet
-    was fed with `obs` (zeros at an episode's start)."""
+    was fed with `obs` (zeros at an episode's start), `next_candidates` the actions its target may
+    bootstrap over (None: all)."""
     if agent.model.pac and prev_q is None:
         prev_q = np.zeros(obs["depth"].shape, np.float32)
     return Transition(obs["color"], obs["depth"], action.primitive, action.row, action.col, info["theta"],
-                      reward, next_obs["color"], next_obs["depth"], bool(terminated), prev_q)
+                      reward, next_obs["color"], next_obs["depth"], bool(terminated), prev_q, next_candidates)
 
 
 def run_greedy_episode(env: PrimitiveEnv, agent: Agent, task: str, seed: int, *,
@@ -276,7 +286,8 @@ def run_greedy_episode(env: PrimitiveEnv, agent: Agent, task: str, seed: int, *,
             break
         if buffer is not None:
             reward = step_reward(learn_reward, next_info, progress_reference(info))
-            buffer.add(step_transition(agent, obs, prev_q, action, next_info, reward, next_obs, terminated))
+            buffer.add(step_transition(agent, obs, prev_q, action, next_info, reward, next_obs, terminated,
+                                       env_candidates(env, next_obs, next_info)))
             agent.learn(buffer.sample(1, rng))
         if avoid_repeats:
             unchanged_failure = not (next_info["success"] or next_info["heightmap_changed"])
@@ -376,7 +387,8 @@ class Actor:
             self.abandon()
             return SimFailure(self.episode_index, str(error))
         reward = step_reward(self.config.reward, info, self._progress)
-        transition = step_transition(self.agent, obs, prev_q, action, info, reward, next_obs, terminated)
+        candidates = env_candidates(self.env, next_obs, info) if self.config.bootstrap == "candidates" else None
+        transition = step_transition(self.agent, obs, prev_q, action, info, reward, next_obs, terminated, candidates)
         self._episode.record(info["primitive"], info["success"], info["done_reason"], info["objects_ejected"])
         finished = self._episode if terminated or truncated else None
         if finished is not None:
@@ -658,6 +670,7 @@ class Trainer:
                        "learning": f"reward {self.config.reward}, exploration {self.config.exploration}, "
                                    f"angle exploration {self.config.angle_exploration:g}, "
                                    f"network {self.config.network}, angle head {self.config.angle_head}, "
+                                   f"bootstrap over {self.config.bootstrap}, "
                                    f"batch {self.config.batch_size}"}
         if "object_set" in environment:  # the set the env used (None in the config: its default)
             environment["object_set"] = self.env.station.scenario.objects.set

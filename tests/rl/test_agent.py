@@ -27,8 +27,10 @@ def _scene() -> tuple[np.ndarray, np.ndarray]:
     return color, depth
 
 
-def _batch(primitive, rows, cols, reward, *, theta=None, done=None, next_scene=None, prev_q=None) -> Batch:
-    """A batch of transitions on the fixed scene, with uniform importance weights."""
+def _batch(primitive, rows, cols, reward, *, theta=None, done=None, next_scene=None, prev_q=None,
+           next_candidates=None) -> Batch:
+    """A batch of transitions on the fixed scene, with uniform importance weights (every action a
+    candidate in the next state unless `next_candidates`, 3×S×S, says otherwise)."""
     n = len(rows)
     color, depth = _scene()
     next_color, next_depth = next_scene or (color, depth)
@@ -39,6 +41,7 @@ def _batch(primitive, rows, cols, reward, *, theta=None, done=None, next_scene=N
         theta=np.zeros(n, np.float32) if theta is None else np.asarray(theta, np.float32),
         reward=np.asarray(reward, np.float32), next_color=stack(next_color), next_depth=stack(next_depth, np.float16),
         done=np.zeros(n, bool) if done is None else np.asarray(done), prev_q=prev_q,
+        next_candidates=stack(np.ones((3, S, S), bool) if next_candidates is None else next_candidates),
         indices=np.arange(n), weights=np.ones(n, np.float32),
     )
 
@@ -70,6 +73,23 @@ def test_targets_are_recomputed_from_the_current_network():
         for p in agent.model.nets["place"].q_head.parameters():
             p.add_(1.0)  # a changed network changes the target of the same stored transition
     assert agent.targets(batch, obs, None)[0] > 0.7 + 0.5 * next_max + 0.5
+
+
+def test_target_bootstraps_over_the_next_states_candidates_only():
+    agent = _agent()
+    color, depth = _scene()
+    agent.model.eval()
+    with torch.no_grad():
+        out = agent.model(heightmap_to_tensor(color, depth))
+    place_on_block = np.zeros((3, S, S), bool)
+    place_on_block[PRIMITIVES.index("place"), S // 2, S // 2] = True  # holding: only this place
+    batch = _batch("pick", [16], [16], [0.5], next_candidates=place_on_block)
+    expected = 0.5 + 0.5 * float(out["place"].q[0, :, S // 2, S // 2].max())
+    obs = heightmap_to_tensor(batch.color, batch.depth)
+    assert agent.targets(batch, obs, None).item() == pytest.approx(expected, abs=1e-5)
+    unmasked = 0.5 + 0.5 * max(float(out[p].q.max()) for p in PRIMITIVES)
+    assert agent.targets(_batch("pick", [16], [16], [0.5]), obs, None).item() == pytest.approx(unmasked, abs=1e-5)
+    assert unmasked > expected
 
 
 def test_pac_target_feeds_the_executed_nets_q_map_on_s_t_to_s_t1():

@@ -1,5 +1,7 @@
 """Tests of the rank-based prioritized replay (REFERENCE §6): sampling, weights, storage, state."""
 
+import dataclasses as dc
+
 import numpy as np
 import pytest
 
@@ -19,10 +21,11 @@ def _transition(i: int, shape=SHAPE, prev_q: bool = False) -> Transition:
 def test_bytes_per_transition_of_224_heightmaps():
     plain, pac = RankBasedReplay(2), RankBasedReplay(2, with_prev_q=True)
     maps = 2 * (224 * 224 * 3 + 224 * 224 * 2)  # colour uint8 + depth float16, before and after
+    candidates = 3 * 224 * 224 // 8  # the next state's candidate actions, a bit each
     scalars = 1 + 2 + 2 + 4 + 4 + 1 + 8  # primitive, row, col, theta, reward, done, priority
-    assert plain.bytes_per_transition == maps + scalars == 501_782
-    assert pac.bytes_per_transition == maps + scalars + 224 * 224 * 2 == 602_134
-    assert plain.nbytes == 2 * 501_782
+    assert plain.bytes_per_transition == maps + candidates + scalars == 520_598
+    assert pac.bytes_per_transition == maps + candidates + scalars + 224 * 224 * 2 == 620_950
+    assert plain.nbytes == 2 * 520_598
 
 
 def test_add_and_sample_return_what_was_stored():
@@ -129,6 +132,28 @@ def test_a_saved_buffer_of_table_heightmaps_is_compressed(tmp_path):
     path = buffer.save(tmp_path / "replay.npz")
     assert path.stat().st_size < buffer.nbytes / 20
     assert np.array_equal(RankBasedReplay.load(path).state_dict()["data/depth"], buffer.state_dict()["data/depth"])
+
+
+def test_next_candidates_round_trip_and_default_to_every_action(tmp_path):
+    buffer = RankBasedReplay(3, shape=SHAPE)
+    mask = np.random.default_rng(1).random((3, *SHAPE)) < 0.3
+    buffer.add(_transition(0))
+    buffer.add(dc.replace(_transition(1), next_candidates=mask))
+    loaded = RankBasedReplay.load(buffer.save(tmp_path / "replay.npz"))
+    batch = loaded.sample(2, np.random.default_rng(0))
+    stored = {int(i): batch.next_candidates[k] for k, i in enumerate(batch.indices)}
+    assert stored[0].all() and np.array_equal(stored[1], mask)
+    with pytest.raises(ValueError, match=r"next_candidates: expected bool \(3, 8, 8\), got int64 \(8, 8\)"):
+        buffer.add(dc.replace(_transition(2), next_candidates=np.ones(SHAPE, int)))
+
+
+def test_a_buffer_saved_without_next_candidates_loads_with_every_action(tmp_path):
+    """Replay files of runs before session 18 have no next_candidates: their targets took every action."""
+    buffer = RankBasedReplay(2, shape=SHAPE)
+    buffer.add(dc.replace(_transition(0), next_candidates=np.zeros((3, *SHAPE), bool)))
+    state = {k: v for k, v in buffer.state_dict().items() if k != "data/next_candidates"}
+    np.savez(tmp_path / "old.npz", **state)
+    assert RankBasedReplay.load(tmp_path / "old.npz").sample(1, np.random.default_rng(0)).next_candidates.all()
 
 
 def test_bad_transitions_name_expected_and_got():

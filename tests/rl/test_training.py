@@ -176,12 +176,27 @@ def test_a_checkpoint_refuses_a_different_config(runs):
 def test_a_checkpoint_saved_before_a_config_field_existed_resumes_with_what_it_ran_with(runs):
     config = runs["trainer"].state_dict()["config"]
     assert config["angle_exploration"] == TINY.angle_exploration > 0
-    del config["angle_exploration"], config["angle_head"]  # as the runs saved before either
-    assert stored_config(config) == TrainConfig(**{**config, "angle_exploration": 0.0, "angle_head": "regression"})
+    del config["angle_exploration"], config["angle_head"], config["bootstrap"]  # as the runs saved before them
+    assert stored_config(config) == TrainConfig(**{**config, "angle_exploration": 0.0, "angle_head": "regression",
+                                                   "bootstrap": "all"})
     with pytest.raises(ValueError, match="angle_exploration must be in"):
         TrainConfig(angle_exploration=-0.1)
     with pytest.raises(ValueError, match="angle_head must be one of"):
         TrainConfig(angle_head="rotations")
+    with pytest.raises(ValueError, match="bootstrap must be one of"):
+        TrainConfig(bootstrap="some")
+
+
+def test_transitions_store_the_next_states_candidates_unless_the_run_bootstraps_over_all(runs, tmp_path):
+    stored = runs["trainer"].replay.sample(6, np.random.default_rng(0)).next_candidates
+    assert not stored[:, PLACE].any()  # clutter: nothing is held after a step, so no place is a candidate
+    assert stored[:, PICK].any(axis=(1, 2)).all() and not stored[:, PICK].all(axis=(1, 2)).any()
+    trainer = Trainer(dc.replace(TINY, bootstrap="all"), tmp_path, command="pytest")
+    try:
+        trainer.run(1, checkpoint_every=1, progress=False)
+        assert trainer.replay.sample(1, np.random.default_rng(0)).next_candidates.all()
+    finally:
+        trainer.close()
 
 
 def test_a_run_with_angle_bins_learns_a_q_map_per_env_angle_bin_and_keeps_weights_along_the_way(tmp_path):
