@@ -143,6 +143,9 @@ class PrimitiveEnv(gym.Env):
     #: A place is worth trying only on an object (the learner's place candidates): true where the
     #: task builds on objects (stacking), false where a place may go to free table.
     place_on_objects = False
+    #: Picks and places are worth trying only this far (m) inside an object's outline (the
+    #: learner's candidates): 0 in general; stacking keeps them off a cube's edges.
+    candidate_inset = 0.0
 
     def __init__(self, scenario: Scenario, *, max_actions: int, n_angles: int = N_ANGLES,
                  max_failed_attempts: int = MAX_FAILED_ATTEMPTS, skip_unreachable: bool = True,

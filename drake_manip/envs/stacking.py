@@ -7,7 +7,9 @@ height grew, and a step that lowers it is flagged as a progress reversal. The
 task is done when the ground-truth stack (`stack_height` of the cubes not in the gripper) reaches
 the goal; `info` reports both heights. The cell's fingers are coupled (`coupled_fingers`): with
 independent fingers a scripted place on ground truth failed 10 of 51 times, the cube pulled
-sideways as the grip eased off (results/diagnostics/stacking_oracle.py --trace).
+sideways as the grip eased off (results/diagnostics/stacking_oracle.py --trace). The learner's
+places go on cubes only (`place_on_objects`), and its picks and places keep `candidate_inset`
+inside a cube's outline.
 """
 
 from __future__ import annotations
@@ -32,6 +34,12 @@ class BlockStacking(PrimitiveEnv):
     """
 
     place_on_objects = True  # a cube placed on the table never raises the stack
+    #: Picks and places aim at most 10 mm (per axis, on a lone upright cube) off a cube's centre. A
+    #: pick anywhere on a cube can hold it off the tool's axis along the jaws, and a place anywhere
+    #: on a top can leave it over an edge: a greedy learner of session 18 put 21 of 27 places on a
+    #: cube's top, 3–12 cells from its centre, and 18 of them failed
+    #: (results/diagnostics/romannet_place_map_candidates_it250.txt).
+    candidate_inset = 0.3 * BLOCK_SIZE
 
     def __init__(self, goal_height: int = 4, num_cubes: int = 10, *, scenario: str | Scenario = "rl_cell",
                  max_actions: int | None = None, coupled_fingers: bool = True, **kwargs):

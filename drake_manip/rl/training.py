@@ -12,7 +12,8 @@ experience received.
 Actions are chosen among candidates (:func:`candidate_mask`), greedy and explored alike: holding
 an object, only a place (on an occupied heightmap cell where the env's `place_on_objects` says a
 place is useful only on an object, as in stacking); otherwise a pick on an occupied heightmap
-cell or a push starting on free table 2–6 cm from an object (the push starts at the cell's
+cell (at least the env's `candidate_inset` inside an object, for stacking) or a push starting on
+free table 2–6 cm from an object (the push starts at the cell's
 surface and sweeps 10 cm, so it can only move something it starts beside). The net's θ becomes the env's angle bin with
 :func:`~drake_manip.models.romannet.angle_bin`; the executed (binned) θ is what is stored and
 learnt. ``angle_head`` "bins" trains nets with a Q map per env angle bin instead of an angle head
@@ -170,30 +171,36 @@ def episode_seed(seed: int, index: int, stream: int = TRAIN_STREAM) -> int:
     return int(np.random.SeedSequence([seed, stream, index]).generate_state(1)[0])
 
 
-def candidate_mask(depth: np.ndarray, holding: bool, resolution: float, place_on_objects: bool = False
-                   ) -> np.ndarray:
+def candidate_mask(depth: np.ndarray, holding: bool, resolution: float, place_on_objects: bool = False,
+                   inset: float = 0.0) -> np.ndarray:
     """3×H×W bool (PRIMITIVES order) of the actions worth considering (module docstring).
 
     With nothing visible, push and pick may go anywhere (the env skips them as failed attempts),
-    and so may a place that should go on an object.
+    and so may a place that should go on an object. `inset` (m) keeps picks, and places on
+    objects, that far inside the occupied area, where any cell is (else on the occupied area).
     """
     mask = np.zeros((len(PRIMITIVES), *depth.shape), bool)
     occupied = depth > FREE_HEIGHT
+    target = occupied
+    if inset > 0:
+        inside = ndimage.distance_transform_edt(occupied) * resolution >= inset
+        target = inside if inside.any() else occupied
     if holding:
-        mask[PRIMITIVES.index("place")] = occupied if place_on_objects and occupied.any() else True
+        mask[PRIMITIVES.index("place")] = target if place_on_objects and occupied.any() else True
         return mask
     if not occupied.any():
         mask[[PRIMITIVES.index("push"), PRIMITIVES.index("pick")]] = True
         return mask
     clearance = ndimage.distance_transform_edt(~occupied) * resolution
     mask[PRIMITIVES.index("push")] = (clearance >= PUSH_MIN_CLEARANCE) & (clearance <= PUSH_REACH)
-    mask[PRIMITIVES.index("pick")] = occupied
+    mask[PRIMITIVES.index("pick")] = target
     return mask
 
 
 def env_candidates(env: PrimitiveEnv, obs: dict, info: dict) -> np.ndarray:
     """:func:`candidate_mask` of an observation of `env` and the info that came with it."""
-    return candidate_mask(obs["depth"], bool(info["objects_held"]), env.obs_workspace.resolution, env.place_on_objects)
+    return candidate_mask(obs["depth"], bool(info["objects_held"]), env.obs_workspace.resolution, env.place_on_objects,
+                          env.candidate_inset)
 
 
 def failed_action_mask(shape: tuple[int, int], failed: list[tuple[int, int, int]], radius: int) -> np.ndarray:

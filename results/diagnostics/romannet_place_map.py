@@ -4,8 +4,9 @@ from the tallest column, at the same angle, place after place.)
 Plays the greedy policy of --weights on the stacking test seeds (as `evaluate_romannet.py`) and at
 every place writes one PNG: the depth heightmap with the chosen pixel (cross) and the tallest
 column's top (circle, ground truth), and the place Q map (max over angle bins) over the place
-candidates. Prints per place the Q at the chosen pixel, the best Q on the tallest column's top
-face, and the success flag.
+candidates. Prints per place the success flag, whether the chosen pixel lies on the top face of a tallest
+column (within ON_TOP cells of its centre; with no two cubes stacked, any cube's), the Q there
+and the best Q on the nearest such face.
 
     python results/diagnostics/romannet_place_map.py --weights FILE --out DIR [--episodes 1] [--goal-height 4]
 """
@@ -24,19 +25,25 @@ import torch
 from drake_manip.envs import BlockStacking
 from drake_manip.envs.stacking import BLOCK_SIZE
 from drake_manip.evaluation.success import stack_columns
-from drake_manip.models.romannet import load_romannet
+from drake_manip.models.romannet import PRIMITIVES, load_romannet
 from drake_manip.rl.agent import Agent
-from drake_manip.rl.training import EVAL_STREAM, act_and_step, candidate_mask, episode_seed
+from drake_manip.rl.training import EVAL_STREAM, act_and_step, env_candidates, episode_seed
 
 
-def tallest_top_cell(env: BlockStacking) -> tuple[int, int, int]:
-    """Heightmap cell of the tallest column's top cube (ground truth) and that column's height."""
+#: Cells (half a cube at 2 mm a cell) from the tallest column's top centre that count as placing on it.
+ON_TOP = 12
+PLACE = PRIMITIVES.index("place")
+
+
+def tallest_top_cells(env: BlockStacking) -> tuple[list[tuple[int, int]], int]:
+    """Heightmap cells of the top cubes of the tallest columns (ground truth; every loose cube
+    while no two are stacked) and their height."""
     p_WO = env._positions()
     held = set(env._held())
     columns = [c for c in stack_columns(p_WO, BLOCK_SIZE, env.obs_workspace.z_table) if not set(c) & held]
-    top = max(columns, key=len)
-    row, col = env.obs_workspace.cell_of(p_WO[top[-1]])
-    return int(row), int(col), len(top)
+    height = max(map(len, columns))
+    cells = [tuple(int(v) for v in env.obs_workspace.cell_of(p_WO[c[-1]])) for c in columns if len(c) == height]
+    return cells, height
 
 
 def save_panel(path: Path, depth: np.ndarray, q: np.ndarray, chosen: tuple[int, int], top: tuple[int, int],
@@ -75,28 +82,35 @@ def main() -> None:
     args.out.mkdir(parents=True, exist_ok=True)
     agent = Agent(load_romannet(args.weights, None), None)
     env = BlockStacking(args.goal_height, 10)
+    places = on_tallest = successes = 0
     for episode in range(args.episodes):
         obs, info = env.reset(seed=episode_seed(args.seed, episode, EVAL_STREAM))
         done = False
         while not done:
             holding = bool(info["objects_held"])
             if holding:
-                row, col, height = tallest_top_cell(env)
-                mask = candidate_mask(obs["depth"], True, env.obs_workspace.resolution, env.place_on_objects)[2]
-                depth = obs["depth"]
+                tops, height = tallest_top_cells(env)
+                mask = env_candidates(env, obs, info)[PLACE]
+                with torch.no_grad():
+                    q = agent.model(*agent._inputs(obs["color"], obs["depth"], None))["place"].q[0].amax(dim=0)
+                q = np.where(mask, q.numpy(), np.nan)
             action, next_obs, terminated, truncated, info = act_and_step(env, agent, obs, info)
             if holding:
-                q = agent.model(*agent._inputs(obs["color"], obs["depth"], None))["place"].q[0].amax(dim=0)
-                q = np.where(mask, q.detach().numpy(), np.nan)
-                r0, c0 = max(0, row - 12), max(0, col - 12)
-                top_q = np.nanmax(q[r0:row + 13, c0:col + 13])
+                near = [max(abs(action.row - r), abs(action.col - c)) for r, c in tops]
+                row, col = tops[int(np.argmin(near))]
+                r0, c0 = max(0, row - ON_TOP), max(0, col - ON_TOP)
+                top_q = np.nanmax(q[r0:row + ON_TOP + 1, c0:col + ON_TOP + 1])
                 line = (f"episode {episode} action {info['actions']:2d} place X={int(info['success'])} "
-                        f"Q chosen {action.q:.3f} at ({action.row},{action.col}); best Q on the top face "
-                        f"{top_q:.3f} at ({row},{col}), column of {height}")
+                        f"on tallest {'yes' if min(near) <= ON_TOP else 'no '} "
+                        f"Q chosen {action.q:.3f} at ({action.row},{action.col}); best Q on the nearest tallest "
+                        f"top {top_q:.3f} at ({row},{col}), {len(tops)} column(s) of {height}")
                 print(line, flush=True)
-                save_panel(args.out / f"episode{episode}_action{info['actions']:02d}.png", depth, q,
+                save_panel(args.out / f"episode{episode}_action{info['actions']:02d}.png", obs["depth"], q,
                            (action.row, action.col), (row, col), line)
+                places, successes = places + 1, successes + int(info["success"])
+                on_tallest += int(min(near) <= ON_TOP)
             obs, done = next_obs, terminated or truncated
+    print(f"{places} places: {on_tallest} on a tallest column's top, {successes} successful")
     env.close()
 
 

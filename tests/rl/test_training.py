@@ -235,6 +235,20 @@ def test_candidate_mask():
     assert empty[[PUSH, PICK]].all() and not empty[PLACE].any()
 
 
+def test_candidate_inset_keeps_picks_and_places_off_an_objects_edges():
+    depth = np.zeros((100, 100), np.float32)
+    depth[20:45, 20:45] = 0.05  # a 5 cm cube at 2 mm cells
+    depth[70:72, 70:72] = 0.05  # a 4 mm sliver: nothing lies 10 mm inside it
+    inset = candidate_mask(depth, False, 0.002, inset=0.01)[PICK]
+    rows, cols = np.nonzero(inset)
+    assert (rows.min(), rows.max(), cols.min(), cols.max()) == (24, 40, 24, 40) and not inset[70:72, 70:72].any()
+    placed = candidate_mask(depth, True, 0.002, place_on_objects=True, inset=0.01)[PLACE]
+    assert np.array_equal(placed, inset)
+    assert candidate_mask(depth, True, 0.002, inset=0.01)[PLACE].all()  # a place that may go to the table
+    sliver = np.where(depth > 0, 0.05, 0.0)[60:80, 60:80]
+    assert np.array_equal(candidate_mask(sliver, False, 0.002, inset=0.01)[PICK], sliver > 0.005)
+
+
 def test_failed_action_mask_covers_a_disc_around_each_failure_for_its_primitive_only():
     mask = failed_action_mask((100, 100), [(PICK, 50, 50), (PICK, 50, 53), (PUSH, 0, 0)], radius=2)
     assert mask.shape == (3, 100, 100) and not mask[PLACE].any()
