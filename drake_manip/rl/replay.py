@@ -13,8 +13,9 @@ finer: below 0.25 mm error up to 0.5 m), PAC's previous Q map float16, the next 
 actions as packed bits (19 kB per 224×224 transition). ``state_dict()`` holds only
 numpy arrays, so :meth:`RankBasedReplay.save` writes a plain ``.npz`` loaded with
 ``allow_pickle=False``, deflate-compressed: heightmaps of a table with a few blocks shrink about
-30-fold (ClutterRemoval heightmaps: 502 kB per transition raw, 17.6 kB compressed, 2.4 ms per
-transition to write; `results/diagnostics/replay_checkpoint_size.py`), so a 2,450-transition
+30-fold (ClutterRemoval heightmaps, measured before the candidates were stored: 502 kB per
+transition raw, 17.6 kB compressed, 2.4 ms per transition to write;
+`results/diagnostics/replay_checkpoint_size.py`), so a 2,450-transition
 checkpoint is tens of MB, not 1.2 GB.
 """
 
