@@ -91,11 +91,9 @@ def main() -> None:
             if holding:
                 tops, height = tallest_top_cells(env)
                 mask = env_candidates(env, obs, info)[PLACE]
-                with torch.no_grad():
-                    q = agent.model(*agent._inputs(obs["color"], obs["depth"], None))["place"].q[0].amax(dim=0)
-                q = np.where(mask, q.numpy(), np.nan)
             action, next_obs, terminated, truncated, info = act_and_step(env, agent, obs, info)
             if holding:
+                q = np.where(mask, action.q_map, np.nan)  # the place map the greedy choice came from
                 near = [max(abs(action.row - r), abs(action.col - c)) for r, c in tops]
                 row, col = tops[int(np.argmin(near))]
                 r0, c0 = max(0, row - ON_TOP), max(0, col - ON_TOP)

@@ -21,8 +21,7 @@ import numpy as np
 import torch
 
 from drake_manip.envs import BlockStacking
-from drake_manip.models.romannet import PRIMITIVES, load_romannet
-from drake_manip.rl.agent import Agent
+from drake_manip.models.romannet import PRIMITIVES, heightmap_to_tensor, load_romannet
 from drake_manip.rl.training import EVAL_STREAM, env_candidates, episode_seed
 
 
@@ -34,13 +33,13 @@ def main() -> None:
     p.add_argument("--seed", type=int, default=0)
     args = p.parse_args()
     torch.set_num_threads(1)
-    agent = Agent(load_romannet(args.weights, None), None)
+    model = load_romannet(args.weights)
     env = BlockStacking(args.goal_height, 10)
     for episode in range(args.episodes):
         obs, info = env.reset(seed=episode_seed(args.seed, episode, EVAL_STREAM))
         candidates = env_candidates(env, obs, info)
         with torch.no_grad():
-            outputs = agent.model(*agent._inputs(obs["color"], obs["depth"], None))
+            outputs = model(heightmap_to_tensor(obs["color"], obs["depth"]))
         parts = []
         for i, primitive in enumerate(PRIMITIVES):
             q = outputs[primitive].q[0].numpy()  # K×H×W
