@@ -45,7 +45,7 @@ def json_ready(obj):
 
 #: Settings an earlier --out must share with this invocation for its runs to be kept by --resume.
 RESUME_KEYS = ("weights_sha256", "task", "num_objects", "object_set", "goal_height", "max_actions", "seed",
-               "online_learning", "avoid_repeated_failures")
+               "online_learning", "avoid_repeated_failures", "candidate_inset")
 
 
 def resumable_runs(path: Path, header: dict, keys: list) -> dict:
@@ -85,6 +85,9 @@ def parse_args(argv=None) -> argparse.Namespace:
     p.add_argument("--avoid-repeated-failures", action="store_true",
                    help="do not try a failed action again (its primitive within 1 cm of its pixel) until the "
                         "heightmap changes, as the grasping protocols do (default: plain greedy)")
+    p.add_argument("--candidate-inset", type=float, metavar="M",
+                   help="picks and places only this far (m) inside an object's outline (default: the env's; "
+                        "stacking 0.015, the other tasks 0)")
     add_arguments(p)
     args = p.parse_args(argv)
     try:
@@ -103,14 +106,16 @@ def main(argv=None) -> dict:
     settings = EvalSettings(weights=args.weights.resolve(), task=args.task, num_objects=num_objects,
                             object_set=args.object_set, goal_height=args.goal_height, max_actions=args.max_actions,
                             seed=args.seed, threads=args.threads, device=args.device,
-                            online_learning=args.online_learning, avoid_repeats=args.avoid_repeated_failures)
+                            online_learning=args.online_learning, avoid_repeats=args.avoid_repeated_failures,
+                            candidate_inset=args.candidate_inset)
     keys = [(case, run) for case in cases for run in range(args.runs)]
     out = args.out or args.weights.with_name(f"{args.weights.stem}_eval_{args.task}.json")
     header = {"weights": str(args.weights), "weights_sha256": sha256(args.weights), "task": args.task,
               "runs_per_case": args.runs, "num_objects": num_objects if args.task != "arrangements" else None,
               "object_set": args.object_set, "goal_height": args.goal_height, "max_actions": args.max_actions,
               "seed": args.seed, "online_learning": args.online_learning,
-              "avoid_repeated_failures": args.avoid_repeated_failures, "command": command_line()}
+              "avoid_repeated_failures": args.avoid_repeated_failures, "candidate_inset": args.candidate_inset,
+              "command": command_line()}
     logs = resumable_runs(out, header, keys) if args.resume and out.exists() else {}
 
     def report(complete: bool) -> dict:

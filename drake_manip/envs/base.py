@@ -144,18 +144,24 @@ class PrimitiveEnv(gym.Env):
     #: task builds on objects (stacking), false where a place may go to free table.
     place_on_objects = False
     #: Picks and places are worth trying only this far (m) inside an object's outline (the
-    #: learner's candidates): 0 in general; stacking keeps them off a cube's edges.
+    #: learner's candidates): 0 in general; stacking keeps them off a cube's edges. The keyword
+    #: `candidate_inset` of `__init__` overrides it for one env.
     candidate_inset = 0.0
 
     def __init__(self, scenario: Scenario, *, max_actions: int, n_angles: int = N_ANGLES,
                  max_failed_attempts: int = MAX_FAILED_ATTEMPTS, skip_unreachable: bool = True,
-                 reward_fn: Callable[[dict], float] = success_reward, render_mode: str | None = None):
+                 reward_fn: Callable[[dict], float] = success_reward, render_mode: str | None = None,
+                 candidate_inset: float | None = None):
         if render_mode is not None and render_mode not in self.metadata["render_modes"]:
             raise ValueError(f"render_mode must be one of {self.metadata['render_modes']} or None, "
                              f"got {render_mode!r}")
         if n_angles < 1 or max_actions < 1 or max_failed_attempts < 1:
             raise ValueError(f"n_angles, max_actions and max_failed_attempts must be positive, got "
                              f"{n_angles}, {max_actions}, {max_failed_attempts}")
+        if candidate_inset is not None:
+            if not candidate_inset >= 0:
+                raise ValueError(f"candidate_inset must be a distance >= 0 m, got {candidate_inset!r}")
+            self.candidate_inset = float(candidate_inset)
         self.render_mode = render_mode
         self.n_angles = n_angles
         self.max_actions = max_actions

@@ -103,7 +103,7 @@ class TrainConfig:
     ``angle_head`` "regression" (the dissertation's angle map) or "bins" (a Q map per angle bin);
     ``bootstrap`` the actions of s_t+1 whose max Q the target takes: "candidates" (those
     :func:`candidate_mask` allows there) or "all" (every action of the three maps, as runs before
-    session 18 did).
+    session 18 did); ``candidate_inset`` (m) None keeps the env's (:attr:`PrimitiveEnv.candidate_inset`).
     """
 
     task: str = "clutter"
@@ -124,6 +124,7 @@ class TrainConfig:
     angle_exploration: float = 0.25
     angle_head: str = "regression"
     bootstrap: str = "candidates"
+    candidate_inset: float | None = None
 
     def __post_init__(self) -> None:
         for name, allowed in (("task", TASKS), ("reward", REWARDS), ("exploration", EXPLORATIONS), ("network", NETWORKS),
@@ -146,17 +147,20 @@ def stored_config(config: Mapping[str, object]) -> TrainConfig:
 
 
 def make_env(task: str, *, num_objects: int = 10, object_set: str | None = None, case: int = 1,
-             goal_height: int = 4, max_actions: int | None = None, object_seed: int = 0) -> PrimitiveEnv:
-    """The env of a task (see :data:`TASKS`) with the given size settings."""
+             goal_height: int = 4, max_actions: int | None = None, object_seed: int = 0,
+             candidate_inset: float | None = None) -> PrimitiveEnv:
+    """The env of a task (see :data:`TASKS`) with the given size settings; `candidate_inset` None
+    keeps the env's (see :attr:`PrimitiveEnv.candidate_inset`)."""
+    common = {"max_actions": max_actions, "candidate_inset": candidate_inset}
     objects = {} if object_set is None else {"object_set": object_set}
     if task == "clutter":
-        return ClutterRemoval(num_objects, object_seed=object_seed, max_actions=max_actions, **objects)
+        return ClutterRemoval(num_objects, object_seed=object_seed, **common, **objects)
     if task == "arrangements":
-        return ChallengingArrangements(case, max_actions=max_actions)
+        return ChallengingArrangements(case, **common)
     if task == "stacking":
-        return BlockStacking(goal_height, num_objects, max_actions=max_actions)
+        return BlockStacking(goal_height, num_objects, **common)
     if task == "suction":
-        return SuctionBinPicking(num_objects, object_seed=object_seed, max_actions=max_actions, **objects)
+        return SuctionBinPicking(num_objects, object_seed=object_seed, **common, **objects)
     raise ValueError(f"unknown task {task!r}; expected one of {TASKS}")
 
 
@@ -309,7 +313,8 @@ def run_greedy_episode(env: PrimitiveEnv, agent: Agent, task: str, seed: int, *,
 def config_env(config: TrainConfig) -> PrimitiveEnv:
     """The env a training run steps: the task and sizes of `config`, objects seeded by its seed."""
     return make_env(config.task, num_objects=config.num_objects, object_set=config.object_set, case=config.case,
-                    goal_height=config.goal_height, max_actions=config.max_actions, object_seed=config.seed)
+                    goal_height=config.goal_height, max_actions=config.max_actions, object_seed=config.seed,
+                    candidate_inset=config.candidate_inset)
 
 
 def config_agent(config: TrainConfig, env: PrimitiveEnv, device: str | None = None) -> Agent:

@@ -8,12 +8,13 @@ from ground truth and from depth, the place point's offset from the top cube's c
 place success and completion over the episodes: what a perfect pixel-and-angle choice gets.
 
     python results/diagnostics/stacking_oracle.py [--episodes 5] [--goal-height 4] [--seed 0] \
-        [--place-fingertip-height 0.02] [--weights FILE] [--trace] [--independent-fingers]
+        [--place-fingertip-height 0.02] [--weights FILE] [--trace] [--independent-fingers] \
+        [--candidate-inset M]
 
 `--weights` plays the greedy RoManNet policy of those weights instead (the evaluation's policy and
-episode seeds) and prints the same offsets of its places from the tallest column's top cube, and
-the angle it placed at against that cube's yaw: whether a learner's failed place missed the stack
-or landed on it and fell.
+episode seeds; `--candidate-inset` overrides the env's) and prints the same offsets of its places
+from the tallest column's top cube, and the angle it placed at against that cube's yaw: whether a
+learner's failed place missed the stack or landed on it and fell.
 
 `--trace` follows the column's cubes through every place and the move home after it, and for a
 place after which the column is lower prints when a column cube first moved (more than 3 mm),
@@ -126,14 +127,18 @@ def main() -> None:
     p.add_argument("--trace", action="store_true", help="say what knocked the column in a failed place")
     p.add_argument("--independent-fingers", action="store_true",
                    help="the stacking cell as before session 17: fingers not coupled (end_effector.coupled_fingers off)")
+    p.add_argument("--candidate-inset", type=float, metavar="M",
+                   help="with --weights: the learner's picks and places this far (m) inside a cube's outline "
+                        "(default: the env's)")
     args = p.parse_args()
     torch.set_num_threads(1)
     agent = Agent(load_romannet(args.weights, None), None) if args.weights else None
     print(f"policy: {args.weights or 'oracle'}")
     planning.PLACE_FINGERTIP_HEIGHT = args.place_fingertip_height
     print(f"place fingertip height {args.place_fingertip_height} m")
-    print(f"coupled fingers: {not args.independent_fingers}")
-    env = BlockStacking(args.goal_height, 10, coupled_fingers=not args.independent_fingers)
+    env = BlockStacking(args.goal_height, 10, coupled_fingers=not args.independent_fingers,
+                        candidate_inset=args.candidate_inset)
+    print(f"coupled fingers: {not args.independent_fingers}, candidate inset {env.candidate_inset} m")
     z_table = env.obs_workspace.z_table
     trace = ColumnTrace(env) if args.trace else None
     places = place_successes = completed = failed_simulations = 0

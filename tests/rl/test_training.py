@@ -17,7 +17,7 @@ from safetensors import safe_open
 from drake_manip.checkpoint import load_checkpoint
 from drake_manip.models.romannet import PRIMITIVES, load_romannet
 from drake_manip.rl.training import (
-    CHECKPOINT, CURVE_CSV, CURVE_PNG, WEIGHTS, TrainConfig, Trainer, candidate_mask, card_path,
+    CHECKPOINT, CURVE_CSV, CURVE_PNG, WEIGHTS, TrainConfig, Trainer, candidate_mask, card_path, config_env,
     episode_seed, failed_action_mask, progress_reference, step_reward, stored_config,
 )
 
@@ -247,6 +247,17 @@ def test_candidate_inset_keeps_picks_and_places_off_an_objects_edges():
     assert candidate_mask(depth, True, 0.002, inset=0.01)[PLACE].all()  # a place that may go to the table
     sliver = np.where(depth > 0, 0.05, 0.0)[60:80, 60:80]
     assert np.array_equal(candidate_mask(sliver, False, 0.002, inset=0.01)[PICK], sliver > 0.005)
+
+
+def test_a_runs_candidate_inset_overrides_the_envs_and_must_be_a_distance():
+    env = config_env(dc.replace(TINY, candidate_inset=0.02))
+    try:
+        assert env.candidate_inset == 0.02 and type(env).candidate_inset == 0.0
+    finally:
+        env.close()
+    for bad in (-0.01, float("nan")):
+        with pytest.raises(ValueError, match="candidate_inset must be a distance >= 0 m"):
+            config_env(dc.replace(TINY, candidate_inset=bad))
 
 
 def test_failed_action_mask_covers_a_disc_around_each_failure_for_its_primitive_only():
