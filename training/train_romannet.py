@@ -8,7 +8,9 @@ Writes to --out: checkpoint.safetensors + replay-NNNNNN.npz (every --checkpoint-
 and at the end, atomically), romannet.safetensors with its model card romannet.md,
 learning_curve.csv/.png and TensorBoard events (tensorboard/). `--resume` continues a killed run
 from its last checkpoint with the stored settings (it loses at most one checkpoint interval and
-starts a new episode); `--iterations` is the total to reach. See drake_manip.rl.training.
+starts a new episode); flags given with it must match the stored run, except `--candidate-inset`,
+which changes it from then on (announced, and kept in the checkpoint); `--iterations` is the
+total to reach. See drake_manip.rl.training.
 
 By default one process acts and learns in turn: one iteration is one env step and one learning
 step. `--actors N` splits the two, Ape-X style (drake_manip.rl.actors, needs the [ray] extra): N
@@ -38,7 +40,8 @@ from drake_manip.checkpoint import load_checkpoint  # noqa: E402
 from drake_manip.parallel import RAY_HINT  # noqa: E402
 from drake_manip.rl.actors import SYNC_EVERY, ActorPool  # noqa: E402
 from drake_manip.rl.training import (  # noqa: E402
-    ANGLE_HEADS, BOOTSTRAPS, CHECKPOINT, EXPLORATIONS, NETWORKS, REWARDS, TASKS, TrainConfig, Trainer, stored_config,
+    ANGLE_HEADS, BOOTSTRAPS, CHECKPOINT, EXPLORATIONS, NETWORKS, REWARDS, TASKS, RESUME_OVERRIDES, TrainConfig,
+    Trainer, stored_config,
 )
 
 #: Flags that set TrainConfig fields (same names); given with --resume they must match the stored run.
@@ -113,11 +116,17 @@ def make_trainer(args: argparse.Namespace) -> Trainer:
     kwargs = {"device": args.device, "threads": args.threads}
     has_checkpoint = (args.out / CHECKPOINT).exists()
     if args.resume and has_checkpoint:
-        stored = dc.asdict(stored_config(load_checkpoint(args.out / CHECKPOINT)["config"]))
+        state = load_checkpoint(args.out / CHECKPOINT)
+        stored = dc.asdict(stored_config(state["config"]))
         conflicts = {k: (v, stored[k]) for k, v in given.items() if stored[k] != v}
+        overrides = {k: given[k] for k in conflicts if k in RESUME_OVERRIDES}
+        conflicts = {k: c for k, c in conflicts.items() if k not in overrides}
         if conflicts:
             sys.exit(f"--resume: flags differ from the stored run (given, stored): {conflicts}")
-        return Trainer.resume(args.out, **kwargs)
+        for k, v in overrides.items():
+            print(f"--resume: {k} changes from {stored[k]!r} to {v!r} from iteration {int(state['iteration'])} on",
+                  flush=True)
+        return Trainer.resume(args.out, overrides, **kwargs)
     if has_checkpoint:
         sys.exit(f"{args.out / CHECKPOINT} exists: pass --resume to continue it, or choose another --out")
     return Trainer(TrainConfig(**given), args.out, **kwargs)

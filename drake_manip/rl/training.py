@@ -141,6 +141,11 @@ class TrainConfig:
 LEGACY_CONFIG = {"angle_exploration": 0.0, "angle_head": "regression", "bootstrap": "all"}
 
 
+#: TrainConfig fields a resumed run may change: they narrow the actions the actor chooses among
+#: and the targets bootstrap over, not the learner or the task.
+RESUME_OVERRIDES = ("candidate_inset",)
+
+
 def stored_config(config: Mapping[str, object]) -> TrainConfig:
     """The TrainConfig of a checkpoint's ``config``, with :data:`LEGACY_CONFIG` for fields it predates."""
     return TrainConfig(**{**LEGACY_CONFIG, **config})
@@ -721,12 +726,17 @@ class Trainer:
         os.replace(tmp, self.out / CURVE_PNG)
 
     @classmethod
-    def resume(cls, out: str | os.PathLike, **kwargs) -> Trainer:
-        """A trainer restored from the checkpoint in `out` (keyword arguments as for the constructor)."""
+    def resume(cls, out: str | os.PathLike, overrides: Mapping[str, object] | None = None, **kwargs) -> Trainer:
+        """A trainer restored from the checkpoint in `out`, with the config fields in `overrides`
+        (only :data:`RESUME_OVERRIDES`) changed from now on (other keywords as for the constructor)."""
         out = Path(out)
         state = load_checkpoint(out / CHECKPOINT)
-        trainer = cls(stored_config(state["config"]), out, **kwargs)
-        trainer.load_state_dict(state)
+        overrides = dict(overrides or {})
+        if set(overrides) - set(RESUME_OVERRIDES):
+            raise ValueError(f"a resumed run may change only {RESUME_OVERRIDES}, got {sorted(overrides)}")
+        config = dc.replace(stored_config(state["config"]), **overrides)
+        trainer = cls(config, out, **kwargs)
+        trainer.load_state_dict({**state, "config": dc.asdict(config)})
         trainer.replay = RankBasedReplay.load(out / state["replay_file"])
         return trainer
 

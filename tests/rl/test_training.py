@@ -249,7 +249,7 @@ def test_candidate_inset_keeps_picks_and_places_off_an_objects_edges():
     assert np.array_equal(candidate_mask(sliver, False, 0.002, inset=0.01)[PICK], sliver > 0.005)
 
 
-def test_a_runs_candidate_inset_overrides_the_envs_and_must_be_a_distance():
+def test_a_runs_candidate_inset_overrides_the_envs_and_must_be_a_distance(runs):
     env = config_env(dc.replace(TINY, candidate_inset=0.02))
     try:
         assert env.candidate_inset == 0.02 and type(env).candidate_inset == 0.0
@@ -258,6 +258,8 @@ def test_a_runs_candidate_inset_overrides_the_envs_and_must_be_a_distance():
     for bad in (-0.01, float("nan")):
         with pytest.raises(ValueError, match="candidate_inset must be a distance >= 0 m"):
             config_env(dc.replace(TINY, candidate_inset=bad))
+    with pytest.raises(ValueError, match="a resumed run may change only"):
+        Trainer.resume(runs["out"], {"reward": "base"}, command="pytest")
 
 
 def test_failed_action_mask_covers_a_disc_around_each_failure_for_its_primitive_only():

@@ -8,6 +8,7 @@ import contextlib
 import io
 import json
 import os
+import shutil
 import signal
 import subprocess
 import sys
@@ -66,6 +67,17 @@ def test_resume_refuses_flags_that_contradict_the_stored_run(killed_and_resumed,
         train_cli.main(["--out", str(out), "--iterations", "99", "--resume", "--reward", "base"])
     with pytest.raises(SystemExit, match="--resume"):
         train_cli.main(["--out", str(out), "--iterations", "99"])
+
+
+def test_resume_may_change_the_candidate_inset_and_says_so(killed_and_resumed, tmp_path, capsys, script):
+    out = tmp_path / "run"
+    shutil.copytree(killed_and_resumed[0], out)
+    saved = _checkpoint_iteration(out)
+    script("training/train_romannet.py").main(["--out", str(out), "--iterations", str(saved + 1), "--resume",
+                                               "--candidate-inset", "0.01", "--no-progress"])
+    assert f"candidate_inset changes from None to 0.01 from iteration {saved} on" in capsys.readouterr().out
+    state = load_checkpoint(out / "checkpoint.safetensors")
+    assert state["iteration"] == saved + 1 and state["config"]["candidate_inset"] == 0.01
 
 
 def test_evaluation_reports_metrics_and_extends_the_model_card(killed_and_resumed, tmp_path, capsys, script):
