@@ -70,7 +70,8 @@ def heightmap_changed(before: np.ndarray, after: np.ndarray, *, min_cells: int =
 
 
 def stack_height_from_depth(depth_heightmap: np.ndarray, block_size: float, cell_size: float, *,
-                            face_fraction: float = 0.5) -> int:
+                            face_fraction: float = 0.5, clear_fraction: float = 0.8,
+                            unseen_side_clear: bool = True) -> int:
     """Observable: blocks in the tallest stack, from the heights of a depth heightmap (metres above
     the table, cells `cell_size` metres square).
 
@@ -78,29 +79,49 @@ def stack_height_from_depth(depth_heightmap: np.ndarray, block_size: float, cell
     of a block's face in cells within a quarter block of k blocks high. A corner reaching that
     high does not count, so a block left leaning against another (a tilted face spans a band of
     heights) does not add a level. Above the first level the patch must also stand alone, as a
-    column's top does (:func:`_stands_alone`): a block bridging two others, or one on such a
-    bridge, is not a column (:func:`stack_columns`), though its top is as flat.
+    column's top does (:func:`_stands_alone`, with `clear_fraction` and `unseen_side_clear`): a
+    block bridging two others, or one on such a bridge, is not a column (:func:`stack_columns`),
+    though its top is as flat. A side the heightmap's edge cuts off counts as clear: a column by
+    the edge with a neighbour across from it read 1 while it stood 4 high, and a bridge's support
+    beyond the edge would be out of the workspace
+    (results/diagnostics/depth_rule_agreement_session19.txt).
     """
-    if depth_heightmap.ndim != 2:
-        raise ValueError(f"expected a 2-D depth heightmap, got shape {depth_heightmap.shape}")
-    heights = np.nan_to_num(depth_heightmap, nan=0.0) / block_size
-    levels = np.round(heights)
-    flat = np.abs(heights - levels) <= 0.25
+    heights, levels, flat = flat_levels(depth_heightmap, block_size)
     min_cells = face_fraction * (block_size / cell_size) ** 2
     for k in range(int(levels.max()), 0, -1):
         patches, n = ndimage.label(flat & (levels == k))
         sizes = np.bincount(patches.ravel(), minlength=n + 1)
         for label in np.flatnonzero(sizes[1:] >= min_cells) + 1:
-            if k == 1 or _stands_alone(patches == label, heights, block_size / cell_size):
+            if k == 1 or _stands_alone(patches == label, heights, block_size / cell_size, clear_fraction,
+                                       unseen_side_clear):
                 return k
     return 0
 
 
-def _stands_alone(patch: np.ndarray, heights: np.ndarray, cells_per_block: float) -> bool:
-    """No two opposite sides of `patch` blocked, looking in the RING band beyond its bounding box
-    for table (below half a block on 80 % of a side's cells): a bridge's top has its supports on
-    opposite sides, a column's top at most neighbours. A side cut off by the heightmap's edge is
-    not seen, so it counts as blocked."""
+def flat_levels(depth_heightmap: np.ndarray, block_size: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Per cell of a depth heightmap: its height in blocks, the nearest whole level, and whether it
+    lies within a quarter block of that level (part of a flat top there)."""
+    if depth_heightmap.ndim != 2:
+        raise ValueError(f"expected a 2-D depth heightmap, got shape {depth_heightmap.shape}")
+    heights = np.nan_to_num(depth_heightmap, nan=0.0) / block_size
+    levels = np.round(heights)
+    return heights, levels, np.abs(heights - levels) <= 0.25
+
+
+def _stands_alone(patch: np.ndarray, heights: np.ndarray, cells_per_block: float, clear_fraction: float,
+                  unseen_side_clear: bool) -> bool:
+    """No two opposite sides of `patch` blocked (:func:`side_clearance` below `clear_fraction`; a
+    side the heightmap cuts off is clear if `unseen_side_clear`): a bridge's top has its supports
+    on opposite sides, a column's top at most neighbours."""
+    top, bottom, left, right = (f >= clear_fraction or (unseen_side_clear and np.isnan(f))
+                                for f in side_clearance(patch, heights, cells_per_block))
+    return (top or bottom) and (left or right)
+
+
+def side_clearance(patch: np.ndarray, heights: np.ndarray, cells_per_block: float) -> list[float]:
+    """Fraction of table (below half a block; `heights` in blocks) in the RING band beyond each side
+    of `patch`'s bounding box: top, bottom, left, right (rows then columns). NaN for a side the
+    heightmap's edge cuts off: it is not seen, so it counts as blocked."""
     rows, cols = np.flatnonzero(patch.any(axis=1)), np.flatnonzero(patch.any(axis=0))
     near, far = (int(round(f * cells_per_block)) for f in RING)
     r0, r1, c0, c1 = rows[0], rows[-1], cols[0], cols[-1]
@@ -109,5 +130,4 @@ def _stands_alone(patch: np.ndarray, heights: np.ndarray, cells_per_block: float
              heights[min(r1 + near, h):min(r1 + far, h), c0:c1 + 1],
              heights[r0:r1 + 1, max(c0 - far, 0):max(c0 - near, 0)],
              heights[r0:r1 + 1, min(c1 + near, w):min(c1 + far, w)])
-    clear = [side.size > 0 and np.mean(side < 0.5) >= 0.8 for side in sides]
-    return (clear[0] or clear[1]) and (clear[2] or clear[3])
+    return [float(np.mean(side < 0.5)) if side.size else float("nan") for side in sides]

@@ -9,7 +9,7 @@ place success and completion over the episodes: what a perfect pixel-and-angle c
 
     python results/diagnostics/stacking_oracle.py [--episodes 5] [--goal-height 4] [--seed 0] \
         [--place-fingertip-height 0.02] [--weights FILE] [--trace] [--independent-fingers] \
-        [--candidate-inset M]
+        [--candidate-inset M] [--explain-depth] [--save-heightmaps NPZ]
 
 `--weights` plays the greedy RoManNet policy of those weights instead (the evaluation's policy and
 episode seeds; `--candidate-inset` overrides the env's) and prints the same offsets of its places
@@ -19,6 +19,9 @@ learner's failed place missed the stack or landed on it and fell.
 `--trace` follows the column's cubes through every place and the move home after it, and for a
 place after which the column is lower prints when a column cube first moved (more than 3 mm),
 in which planner phase, with the tool's and the held cube's height then: what knocked it.
+
+`--explain-depth`, where the depth stack height differs from the truth, prints each level's largest
+flat patches, their size and the table seen beyond their sides: what the depth rule rejected.
 
 `--place-fingertip-height` overrides `planning.PLACE_FINGERTIP_HEIGHT` (where a place stops the
 fingertips above the surface) for this process, to see whether the place height is what fails.
@@ -35,11 +38,12 @@ os.environ.setdefault("DRAKE_ALLOW_NETWORK", "none")
 
 import numpy as np
 import torch
+from scipy import ndimage
 
 from drake_manip import planning
 from drake_manip.envs import BlockStacking
 from drake_manip.envs.stacking import BLOCK_SIZE
-from drake_manip.evaluation.success import stack_columns
+from drake_manip.evaluation.success import flat_levels, side_clearance, stack_columns
 from drake_manip.models.romannet import load_romannet
 from drake_manip.rl.agent import Agent
 from drake_manip.rl.training import EVAL_STREAM, act_and_step, angle_bin, episode_seed, next_prev_q
@@ -56,6 +60,24 @@ def action_at(env: BlockStacking, primitive: int, p_W: np.ndarray, yaw: float) -
     row, col = env.obs_workspace.cell_of(p_W)
     name = ("push", "pick", "place")[primitive]
     return [primitive, int(row), int(col), angle_bin(name, yaw, env.n_angles)]
+
+
+def explain_depth(depth: np.ndarray, cell_size: float) -> str:
+    """Why the depth stack height reads what it does: per level above the first, its two largest
+    flat patches, their size against a top's minimum, and the table seen beyond each side."""
+    heights, levels, flat = flat_levels(depth, BLOCK_SIZE)
+    cells_per_block = BLOCK_SIZE / cell_size
+    min_cells = 0.5 * cells_per_block ** 2  # stack_height_from_depth's default face_fraction
+    parts = []
+    for k in range(int(levels.max()), 1, -1):
+        patches, n = ndimage.label(flat & (levels == k))
+        sizes = np.bincount(patches.ravel(), minlength=n + 1)[1:]
+        for label in np.argsort(sizes)[::-1][:2]:
+            if sizes[label] >= 20:
+                clear = side_clearance(patches == label + 1, heights, cells_per_block)
+                parts.append(f"level {k}: flat patch of {sizes[label]} cells (a top needs {min_cells:.0f}), table "
+                             f"beyond top/bottom/left/right {'/'.join(f'{100 * c:.0f}' for c in clear)} % (needs 80)")
+    return "; ".join(parts) or "no flat patch of 20 cells above level 1"
 
 
 def yaw_error(theta: float, yaw: float) -> float:
@@ -127,6 +149,11 @@ def main() -> None:
     p.add_argument("--trace", action="store_true", help="say what knocked the column in a failed place")
     p.add_argument("--independent-fingers", action="store_true",
                    help="the stacking cell as before session 17: fingers not coupled (end_effector.coupled_fingers off)")
+    p.add_argument("--save-heightmaps", type=Path, metavar="NPZ",
+                   help="write every step's depth heightmap, the true and depth stack heights and the cube "
+                        "positions (for depth_rule_agreement.py)")
+    p.add_argument("--explain-depth", action="store_true",
+                   help="where the depth stack height differs from the truth, say why (flat patches per level)")
     p.add_argument("--candidate-inset", type=float, metavar="M",
                    help="with --weights: the learner's picks and places this far (m) inside a cube's outline "
                         "(default: the env's)")
@@ -142,6 +169,7 @@ def main() -> None:
     z_table = env.obs_workspace.z_table
     trace = ColumnTrace(env) if args.trace else None
     places = place_successes = completed = failed_simulations = 0
+    saved = {"depth": [], "true": [], "depth_rule": [], "positions": []}
     for episode in range(args.episodes):
         obs, info = env.reset(seed=episode_seed(args.seed, episode, EVAL_STREAM))
         done, prev_q = False, None
@@ -189,10 +217,20 @@ def main() -> None:
                     line += f"\n    {trace.at_ease_off}"
                 if trace is not None and info["stack_height"] <= len(target):
                     line += f"\n    failed place: {trace.first_knock()}"
+            if args.explain_depth and info["stack_height"] != info["stack_height_depth"]:
+                line += f"\n    depth reads {info['stack_height_depth']}: {explain_depth(obs['depth'], env.obs_workspace.resolution)}"
             print(line, flush=True)
+            if args.save_heightmaps:
+                for key, value in (("depth", obs["depth"]), ("true", info["stack_height"]),
+                                   ("depth_rule", info["stack_height_depth"]), ("positions", env._positions())):
+                    saved[key].append(value)
         if done:
             completed += info["done_reason"] == "task_done"
             print(f"episode {episode} ended: {info['done_reason']} after {info['actions']} actions", flush=True)
+    if args.save_heightmaps:
+        np.savez_compressed(args.save_heightmaps, cell_size=env.obs_workspace.resolution,
+                            **{k: np.asarray(v) for k, v in saved.items()})
+        print(f"wrote {len(saved['true'])} heightmaps to {args.save_heightmaps}")
     print(f"\nplaces {place_successes}/{places} successful ({100 * place_successes / max(places, 1):.1f} %), "
           f"{completed}/{args.episodes} episodes completed (goal height {args.goal_height}), "
           f"{failed_simulations} failed simulations")

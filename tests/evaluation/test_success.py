@@ -90,3 +90,11 @@ def test_a_block_bridging_two_others_adds_no_level_but_a_column_beside_one_neigh
     assert stack_height_from_depth(hm, B, CELL) == 2
     hm[100:125, 75:100] = B  # ... and on the side opposite the first: no longer told from a bridge's top
     assert stack_height_from_depth(hm, B, CELL) == 1
+
+
+def test_a_column_by_the_heightmaps_edge_counts_though_a_neighbour_blocks_its_far_side():
+    hm = np.zeros((224, 224), np.float32)
+    hm[2:27, 100:125] = 3 * B  # a column of three whose band beyond row 0 is off the heightmap
+    hm[37:62, 110:135] = B  # a loose block across from it, half in the band beyond its other side
+    assert stack_height_from_depth(hm, B, CELL) == 3
+    assert stack_height_from_depth(hm, B, CELL, unseen_side_clear=False) == 1
