@@ -87,7 +87,7 @@ def parse_args(argv=None) -> argparse.Namespace:
                         "heightmap changes, as the grasping protocols do (default: plain greedy)")
     p.add_argument("--candidate-inset", type=float, metavar="M",
                    help="picks and places only this far (m) inside an object's outline (default: the env's; "
-                        "stacking 0.015, the other tasks 0)")
+                        "stacking 0.02, the other tasks 0)")
     add_arguments(p)
     args = p.parse_args(argv)
     try:

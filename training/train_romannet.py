@@ -96,7 +96,7 @@ def parse_args(argv=None) -> argparse.Namespace:
                         "before it existed used it)")
     p.add_argument("--candidate-inset", type=float, metavar="M",
                    help="picks and places only this far (m) inside an object's outline (default: the env's; "
-                        "stacking 0.015, the other tasks 0)")
+                        "stacking 0.02, the other tasks 0)")
     args = p.parse_args(argv)
     if args.actors is None and args.ray_address is not None:
         p.error("--ray-address needs --actors")

@@ -34,12 +34,14 @@ class BlockStacking(PrimitiveEnv):
     """
 
     place_on_objects = True  # a cube placed on the table never raises the stack
-    #: Picks and places aim at most 10 mm (per axis, on a lone upright cube) off a cube's centre. A
+    #: Picks and places aim at most 5 mm (per axis, on a lone upright cube) off a cube's centre. A
     #: pick anywhere on a cube can hold it off the tool's axis along the jaws, and a place anywhere
-    #: on a top can leave it over an edge: a greedy learner of session 18 put 21 of 27 places on a
-    #: cube's top, 3–12 cells from its centre, and 18 of them failed
-    #: (results/diagnostics/romannet_place_map_candidates_it250.txt).
-    candidate_inset = 0.3 * BLOCK_SIZE
+    #: on a top can leave it over an edge: with 15 mm (10 mm off centre) a learner's greedy places
+    #: failed from about 12 mm off the top cube's centre, and its snapshot 1,000 completed none of
+    #: 5 test runs; with 20 mm, 26 of 30 at 70.8 % action efficiency
+    #: (results/diagnostics/stacking_learner_inset_it1000_places_trace.txt,
+    #: results/romannet_stacking_inset/eval_it1000_goal4_*).
+    candidate_inset = 0.4 * BLOCK_SIZE
 
     def __init__(self, goal_height: int = 4, num_cubes: int = 10, *, scenario: str | Scenario = "rl_cell",
                  max_actions: int | None = None, coupled_fingers: bool = True, **kwargs):
