@@ -120,8 +120,8 @@ def _stands_alone(patch: np.ndarray, heights: np.ndarray, cells_per_block: float
 
 def side_clearance(patch: np.ndarray, heights: np.ndarray, cells_per_block: float) -> list[float]:
     """Fraction of table (below half a block; `heights` in blocks) in the RING band beyond each side
-    of `patch`'s bounding box: top, bottom, left, right (rows then columns). NaN for a side the
-    heightmap's edge cuts off: it is not seen, so it counts as blocked."""
+    of `patch`'s bounding box: top, bottom, left, right (rows then columns); NaN for a side the
+    heightmap's edge cuts off (not seen)."""
     rows, cols = np.flatnonzero(patch.any(axis=1)), np.flatnonzero(patch.any(axis=0))
     near, far = (int(round(f * cells_per_block)) for f in RING)
     r0, r1, c0, c1 = rows[0], rows[-1], cols[0], cols[-1]
