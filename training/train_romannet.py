@@ -44,7 +44,8 @@ from drake_manip.rl.training import (  # noqa: E402
     Trainer, stored_config,
 )
 
-#: Flags that set TrainConfig fields (same names); given with --resume they must match the stored run.
+#: Flags that set TrainConfig fields (same names); given with --resume they must match the stored run
+#: (RESUME_OVERRIDES excepted).
 CONFIG_FIELDS = [f.name for f in dc.fields(TrainConfig)]
 
 
