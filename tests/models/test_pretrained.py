@@ -26,7 +26,8 @@ def test_shipped_weights_load_and_their_card_names_their_digest(path):
     LOADERS[weights.read_safetensors(path)[0]["format"]](path)
 
 
-def test_shipped_stacking_weights_stack_two_cubes_in_two_actions_on_the_first_test_scene():
+def test_shipped_stacking_weights_stack_two_cubes_in_two_actions_on_the_first_test_scene(one_torch_thread):
+    """run_test sets one torch thread, as every test run does; the fixture restores the count."""
     settings = EvalSettings(weights=PRETRAINED / "romannet_stacking.safetensors", task="stacking", num_objects=10,
                             object_set=None, goal_height=2, max_actions=None, seed=0)
     log = run_test(settings, (None, 0))
