@@ -45,7 +45,7 @@ def json_ready(obj):
 
 #: Settings an earlier --out must share with this invocation for its runs to be kept by --resume.
 RESUME_KEYS = ("weights_sha256", "task", "num_objects", "object_set", "goal_height", "max_actions", "seed",
-               "online_learning", "avoid_repeated_failures", "candidate_inset")
+               "online_learning", "avoid_repeated_failures", "candidate_inset", "align_picks")
 
 
 def resumable_runs(path: Path, header: dict, keys: list) -> dict:
@@ -88,12 +88,17 @@ def parse_args(argv=None) -> argparse.Namespace:
     p.add_argument("--candidate-inset", type=float, metavar="M",
                    help="picks and places only this far (m) inside an object's outline (default: the env's; "
                         "stacking 0.02, the other tasks 0)")
+    p.add_argument("--align-picks", action="store_true",
+                   help="stacking: picks turn square to the cube's faces seen in depth instead of the "
+                        "net's angle (BlockStacking.align_picks; default: the net's angle)")
     add_arguments(p)
     args = p.parse_args(argv)
     try:
         check_backend(args.workers, args.ray_address)
     except (ValueError, ImportError) as e:
         p.error(str(e))
+    if args.align_picks and args.task != "stacking":
+        p.error(f"--align-picks is for --task stacking, not {args.task}")
     if not args.weights.exists():
         p.error(f"weights file {args.weights} not found")
     return args
@@ -107,7 +112,7 @@ def main(argv=None) -> dict:
                             object_set=args.object_set, goal_height=args.goal_height, max_actions=args.max_actions,
                             seed=args.seed, threads=args.threads, device=args.device,
                             online_learning=args.online_learning, avoid_repeats=args.avoid_repeated_failures,
-                            candidate_inset=args.candidate_inset)
+                            candidate_inset=args.candidate_inset, align_picks=args.align_picks)
     keys = [(case, run) for case in cases for run in range(args.runs)]
     out = args.out or args.weights.with_name(f"{args.weights.stem}_eval_{args.task}.json")
     header = {"weights": str(args.weights), "weights_sha256": sha256(args.weights), "task": args.task,
@@ -115,6 +120,7 @@ def main(argv=None) -> dict:
               "object_set": args.object_set, "goal_height": args.goal_height, "max_actions": args.max_actions,
               "seed": args.seed, "online_learning": args.online_learning,
               "avoid_repeated_failures": args.avoid_repeated_failures, "candidate_inset": args.candidate_inset,
+              "align_picks": args.align_picks or None,  # None when off, as in files written before the flag
               "command": command_line()}
     logs = resumable_runs(out, header, keys) if args.resume and out.exists() else {}
 

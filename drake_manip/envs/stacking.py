@@ -15,8 +15,9 @@ inside a cube's outline.
 from __future__ import annotations
 
 import numpy as np
+from scipy import ndimage
 
-from drake_manip.envs.base import PrimitiveEnv, Transition, task_scenario
+from drake_manip.envs.base import FREE_HEIGHT, PrimitiveEnv, Transition, task_scenario
 from drake_manip.evaluation.success import stack_height, stack_height_from_depth
 from drake_manip.rl.reward import stacking_progress
 from drake_manip.scenario import Scenario
@@ -25,11 +26,33 @@ BLOCK_SIZE = 0.05       # m, the edge of the "cubes" object set
 ACTIONS_PER_LEVEL = 10  # default action cap: this many primitives per block to add
 
 
+def face_yaw(depth: np.ndarray, row: int, col: int, tolerance: float = 0.01) -> float | None:
+    """Yaw (rad, in [0, π/2), in the heightmap's column-row frame, which is world x-y) of the flat top
+    seen at cell (row, col): the turn of the smallest rectangle around the connected cells within
+    `tolerance` (m) of its height; None on bare surface."""
+    height = depth[row, col]
+    if not height > FREE_HEIGHT:
+        return None
+    patches, _ = ndimage.label(np.abs(depth - height) < tolerance)
+    rows, cols = np.nonzero(patches == patches[row, col])
+    phi = np.radians(np.arange(0.0, 90.0, 0.5))
+    u = np.outer(cols, np.cos(phi)) + np.outer(rows, np.sin(phi))
+    v = np.outer(rows, np.cos(phi)) - np.outer(cols, np.sin(phi))
+    return float(phi[np.argmin(np.ptp(u, axis=0) * np.ptp(v, axis=0))])
+
+
+def square_to(theta: float, yaw: float) -> float:
+    """The angle nearest θ that is square to a cube of this yaw (yaw + a multiple of π/2)."""
+    quarter = np.pi / 2
+    return float(yaw + quarter * np.round((theta - yaw) / quarter))
+
+
 class BlockStacking(PrimitiveEnv):
     """Stack `num_cubes` cubes into a tower `goal_height` (2..5) high, by picking and placing.
 
     The cube drop poses come from the seed given to `reset`; `coupled_fingers` sets the gripper's
-    `end_effector.coupled_fingers` on the cell; other keyword arguments go to `PrimitiveEnv`.
+    `end_effector.coupled_fingers` on the cell, `align_picks` overrides the class's; other keyword
+    arguments go to `PrimitiveEnv`.
     The action cap defaults to ACTIONS_PER_LEVEL · (goal_height − 1).
     """
 
@@ -42,15 +65,29 @@ class BlockStacking(PrimitiveEnv):
     #: (results/diagnostics/stacking_learner_inset_it1000_places_trace.txt,
     #: results/romannet_stacking_inset/eval_it1000_goal4_*).
     candidate_inset = 0.4 * BLOCK_SIZE
+    #: Picks turn to the nearer angle square to the cube's faces seen in depth (`face_yaw`) instead of
+    #: the learner's: the finger pads do not square a cube gripped askew, and a scripted policy
+    #: picking 22.5° off the yaw failed 3 of 44 places where one square to it failed 1 of 103
+    #: (results/diagnostics/stacking_oracle_goal4_pick_angle_offset22.5.txt). Off by default; the
+    #: keyword `align_picks` of `__init__` sets it for one env.
+    align_picks = False
 
     def __init__(self, goal_height: int = 4, num_cubes: int = 10, *, scenario: str | Scenario = "rl_cell",
-                 max_actions: int | None = None, coupled_fingers: bool = True, **kwargs):
+                 max_actions: int | None = None, coupled_fingers: bool = True, align_picks: bool | None = None,
+                 **kwargs):
         if not 2 <= goal_height <= num_cubes:
             raise ValueError(f"goal_height must be in 2..num_cubes ({num_cubes}), got {goal_height}")
         self.goal_height = goal_height
+        if align_picks is not None:
+            self.align_picks = bool(align_picks)
         cell = task_scenario(scenario, "cubes", num_cubes, 0, False)
         cell.end_effector.coupled_fingers = coupled_fingers
         super().__init__(cell, max_actions=max_actions or ACTIONS_PER_LEVEL * (goal_height - 1), **kwargs)
+
+    def _executed_angle(self, primitive, depth, workspace, row, col, k) -> float:
+        theta = super()._executed_angle(primitive, depth, workspace, row, col, k)
+        yaw = face_yaw(depth, row, col) if self.align_picks and primitive == "pick" else None
+        return theta if yaw is None else square_to(theta, yaw) % np.pi  # a pick's θ repeats every π
 
     def _height_from_depth(self, depth_hm: np.ndarray) -> int:
         return stack_height_from_depth(depth_hm, BLOCK_SIZE, self.obs_workspace.resolution)

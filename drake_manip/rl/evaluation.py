@@ -39,6 +39,7 @@ class EvalSettings:
     online_learning: bool = False
     avoid_repeats: bool = False
     candidate_inset: float | None = None
+    align_picks: bool = False
 
 
 def run_test(settings: EvalSettings, key: tuple[int | None, int]) -> EpisodeLog:
@@ -47,7 +48,7 @@ def run_test(settings: EvalSettings, key: tuple[int | None, int]) -> EpisodeLog:
     torch.set_num_threads(settings.threads)  # in every process alike: the greedy argmax must not depend on it
     env = make_env(settings.task, num_objects=settings.num_objects, object_set=settings.object_set, case=case or 1,
                    goal_height=settings.goal_height, max_actions=settings.max_actions, object_seed=settings.seed,
-                   candidate_inset=settings.candidate_inset)
+                   candidate_inset=settings.candidate_inset, align_picks=settings.align_picks)
     try:
         reward = training_reward(settings.weights)
         agent = Agent(load_romannet(settings.weights, settings.device), settings.device, spread=reward_spread(reward))

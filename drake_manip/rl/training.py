@@ -153,9 +153,12 @@ def stored_config(config: Mapping[str, object]) -> TrainConfig:
 
 def make_env(task: str, *, num_objects: int = 10, object_set: str | None = None, case: int = 1,
              goal_height: int = 4, max_actions: int | None = None, object_seed: int = 0,
-             candidate_inset: float | None = None) -> PrimitiveEnv:
+             candidate_inset: float | None = None, align_picks: bool = False) -> PrimitiveEnv:
     """The env of a task (see :data:`TASKS`) with the given size settings; `candidate_inset` None
-    keeps the env's (see :attr:`PrimitiveEnv.candidate_inset`)."""
+    keeps the env's (see :attr:`PrimitiveEnv.candidate_inset`); `align_picks` is stacking's
+    (:attr:`BlockStacking.align_picks`)."""
+    if align_picks and task != "stacking":
+        raise ValueError(f"align_picks is a stacking setting, not one of task {task!r}")
     common = {"max_actions": max_actions, "candidate_inset": candidate_inset}
     objects = {} if object_set is None else {"object_set": object_set}
     if task == "clutter":
@@ -163,7 +166,7 @@ def make_env(task: str, *, num_objects: int = 10, object_set: str | None = None,
     if task == "arrangements":
         return ChallengingArrangements(case, **common)
     if task == "stacking":
-        return BlockStacking(goal_height, num_objects, **common)
+        return BlockStacking(goal_height, num_objects, align_picks=align_picks, **common)
     if task == "suction":
         return SuctionBinPicking(num_objects, object_seed=object_seed, **common, **objects)
     raise ValueError(f"unknown task {task!r}; expected one of {TASKS}")

@@ -9,7 +9,8 @@ place success and completion over the episodes: what a perfect pixel-and-angle c
 
     python results/diagnostics/stacking_oracle.py [--episodes 5] [--goal-height 4] [--seed 0] \
         [--place-fingertip-height 0.02] [--weights FILE] [--trace] [--independent-fingers] \
-        [--candidate-inset M] [--explain-depth] [--save-heightmaps NPZ]
+        [--candidate-inset M] [--explain-depth] [--save-heightmaps NPZ] \
+        [--pick-angle-offset DEG] [--place-angle-offset DEG]
 
 `--weights` plays the greedy RoManNet policy of those weights instead (the evaluation's policy and
 episode seeds; `--candidate-inset` overrides the env's) and prints the same offsets of its places
@@ -22,6 +23,10 @@ in which planner phase, with the tool's and the held cube's height then: what kn
 
 `--explain-depth`, where the depth stack height differs from the truth, prints each level's largest
 flat patches, their size and the table seen beyond their sides: what the depth rule rejected.
+
+`--pick-angle-offset` / `--place-angle-offset` turn the oracle's picks / places this far (degrees)
+off the cube's yaw, to see what a learner's angle choice costs; every pick line says how far its
+angle was off the lifted cube's yaw.
 
 `--place-fingertip-height` overrides `planning.PLACE_FINGERTIP_HEIGHT` (where a place stops the
 fingertips above the surface) for this process, to see whether the place height is what fails.
@@ -157,14 +162,21 @@ def main() -> None:
     p.add_argument("--candidate-inset", type=float, metavar="M",
                    help="with --weights: the learner's picks and places this far (m) inside a cube's outline "
                         "(default: the env's)")
+    p.add_argument("--align-picks", action="store_true",
+                   help="with --weights: the learner's picks turn square to the cube's faces (BlockStacking.align_picks)")
+    p.add_argument("--pick-angle-offset", type=float, default=0.0, metavar="DEG",
+                   help="the oracle picks this far off the cube's yaw (degrees)")
+    p.add_argument("--place-angle-offset", type=float, default=0.0, metavar="DEG",
+                   help="the oracle places this far off the top cube's yaw (degrees)")
     args = p.parse_args()
+    pick_offset, place_offset = math.radians(args.pick_angle_offset), math.radians(args.place_angle_offset)
     torch.set_num_threads(1)
     agent = Agent(load_romannet(args.weights, None), None) if args.weights else None
     print(f"policy: {args.weights or 'oracle'}")
     planning.PLACE_FINGERTIP_HEIGHT = args.place_fingertip_height
     print(f"place fingertip height {args.place_fingertip_height} m")
     env = BlockStacking(args.goal_height, 10, coupled_fingers=not args.independent_fingers,
-                        candidate_inset=args.candidate_inset)
+                        candidate_inset=args.candidate_inset, align_picks=args.align_picks)
     print(f"coupled fingers: {not args.independent_fingers}, candidate inset {env.candidate_inset} m")
     z_table = env.obs_workspace.z_table
     trace = ColumnTrace(env) if args.trace else None
@@ -193,10 +205,10 @@ def main() -> None:
                     prev_q = next_prev_q(agent, action)
                 elif held:
                     top = target[-1]
-                    obs, _, terminated, truncated, info = env.step(action_at(env, 2, p_WO[top], yaws[top]))
+                    obs, _, terminated, truncated, info = env.step(action_at(env, 2, p_WO[top], yaws[top] + place_offset))
                 else:
                     cube = min(others, key=lambda i: np.linalg.norm(p_WO[i, :2] - p_WO[target[0], :2]))
-                    obs, _, terminated, truncated, info = env.step(action_at(env, 1, p_WO[cube], yaws[cube]))
+                    obs, _, terminated, truncated, info = env.step(action_at(env, 1, p_WO[cube], yaws[cube] + pick_offset))
             except RuntimeError as error:  # Drake's contact solve diverged: the episode is lost
                 print(f"episode {episode}: simulation failed ({str(error)[:90]})", flush=True)
                 failed_simulations += 1
@@ -207,6 +219,9 @@ def main() -> None:
                     f"planner {info['planner_status']}")
             if info["primitive"] == "pick":
                 line += f" lifted {info['lifted_object'] or '-'}"
+                if info["lifted_object"]:
+                    lifted = [o.name for o in env.station.objects].index(info["lifted_object"])
+                    line += f", angle off its yaw by {yaw_error(info['theta'], yaws[lifted]):.0f}°"
             if info["primitive"] == "place":
                 places += 1
                 place_successes += info["success"]

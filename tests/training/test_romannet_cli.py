@@ -126,3 +126,10 @@ def test_a_stopped_evaluation_resumes_to_the_uninterrupted_runs(killed_and_resum
     assert resumed["complete"] and resumed["runs"] == whole["runs"] and resumed["results"] == whole["results"]
     with pytest.raises(SystemExit, match="seed 5 \\(now 6\\)"):
         evaluate([*common[:-1], "6", "--runs", "3", "--out", str(part), "--resume"])
+
+
+def test_evaluation_refuses_aligned_picks_outside_stacking(script, capsys, tmp_path):
+    with pytest.raises(SystemExit):
+        script("training/evaluate_romannet.py").main(["--weights", str(tmp_path / "any.safetensors"), "--task", "clutter",
+                                                      "--align-picks"])
+    assert "--align-picks is for --task stacking, not clutter" in capsys.readouterr().err
