@@ -26,6 +26,7 @@ from pathlib import Path
 os.environ.setdefault("DRAKE_ALLOW_NETWORK", "none")
 
 from drake_manip.envs.arrangements import NUM_CASES  # noqa: E402
+from drake_manip.envs.stacking import BlockStacking  # noqa: E402
 from drake_manip.evaluation.rl_metrics import SIMULATION_FAILED, EpisodeLog, summarize  # noqa: E402
 from drake_manip.live_results import read_resumable, sha256, write_json  # noqa: E402
 from drake_manip.parallel import add_arguments, check_backend, run_episodes  # noqa: E402
@@ -55,6 +56,12 @@ def resumable_runs(path: Path, header: dict, keys: list) -> dict:
                           lambda old: {(r["case"], r["run"]): EpisodeLog.from_dict(r) for r in old["runs"]},
                           "an evaluate_romannet results file")
     return {key: log for key, log in runs.items() if key in keys}
+
+
+def aligned_picks(task: str, flag: bool | None) -> bool | None:
+    """Whether stacking's picks ran aligned (the flag, else the env's default); None for the other
+    tasks, and in files written before the setting existed (their picks took the net's angle)."""
+    return (BlockStacking.align_picks if flag is None else flag) if task == "stacking" else None
 
 
 def case_name(task: str, case: int | None) -> str:
@@ -88,9 +95,9 @@ def parse_args(argv=None) -> argparse.Namespace:
     p.add_argument("--candidate-inset", type=float, metavar="M",
                    help="picks and places only this far (m) inside an object's outline (default: the env's; "
                         "stacking 0.02, the other tasks 0)")
-    p.add_argument("--align-picks", action="store_true",
-                   help="stacking: picks turn square to the cube's faces seen in depth instead of the "
-                        "net's angle (BlockStacking.align_picks; default: the net's angle)")
+    p.add_argument("--align-picks", action=argparse.BooleanOptionalAction,
+                   help="stacking: picks turn square to the cube's faces seen in depth instead of taking the "
+                        "net's angle (default: the env's, BlockStacking.align_picks)")
     add_arguments(p)
     args = p.parse_args(argv)
     try:
@@ -120,7 +127,7 @@ def main(argv=None) -> dict:
               "object_set": args.object_set, "goal_height": args.goal_height, "max_actions": args.max_actions,
               "seed": args.seed, "online_learning": args.online_learning,
               "avoid_repeated_failures": args.avoid_repeated_failures, "candidate_inset": args.candidate_inset,
-              "align_picks": args.align_picks or None,  # None when off, as in files written before the flag
+              "align_picks": aligned_picks(args.task, args.align_picks),
               "command": command_line()}
     logs = resumable_runs(out, header, keys) if args.resume and out.exists() else {}
 

@@ -8,8 +8,8 @@ Writes to --out: checkpoint.safetensors + replay-NNNNNN.npz (every --checkpoint-
 and at the end, atomically), romannet.safetensors with its model card romannet.md,
 learning_curve.csv/.png and TensorBoard events (tensorboard/). `--resume` continues a killed run
 from its last checkpoint with the stored settings (it loses at most one checkpoint interval and
-starts a new episode); flags given with it must match the stored run, except `--candidate-inset`,
-which changes it from then on (announced, and kept in the checkpoint); `--iterations` is the
+starts a new episode); flags given with it must match the stored run, except `--candidate-inset`
+and `--align-picks`, which change it from then on (announced, and kept in the checkpoint); `--iterations` is the
 total to reach. See drake_manip.rl.training.
 
 By default one process acts and learns in turn: one iteration is one env step and one learning
@@ -98,7 +98,12 @@ def parse_args(argv=None) -> argparse.Namespace:
     p.add_argument("--candidate-inset", type=float, metavar="M",
                    help="picks and places only this far (m) inside an object's outline (default: the env's; "
                         "stacking 0.02, the other tasks 0)")
+    p.add_argument("--align-picks", action=argparse.BooleanOptionalAction,
+                   help="stacking: picks turn square to the cube's faces seen in depth instead of taking the "
+                        "net's angle (default: the env's, BlockStacking.align_picks)")
     args = p.parse_args(argv)
+    if args.align_picks and args.task not in (None, "stacking"):
+        p.error(f"--align-picks is for --task stacking, not {args.task}")
     if args.actors is None and args.ray_address is not None:
         p.error("--ray-address needs --actors")
     if args.actors is not None and args.actors < 1:

@@ -39,7 +39,7 @@ class EvalSettings:
     online_learning: bool = False
     avoid_repeats: bool = False
     candidate_inset: float | None = None
-    align_picks: bool = False
+    align_picks: bool | None = None
 
 
 def run_test(settings: EvalSettings, key: tuple[int | None, int]) -> EpisodeLog:

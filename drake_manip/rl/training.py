@@ -103,7 +103,8 @@ class TrainConfig:
     ``angle_head`` "regression" (the dissertation's angle map) or "bins" (a Q map per angle bin);
     ``bootstrap`` the actions of s_t+1 whose max Q the target takes: "candidates" (those
     :func:`candidate_mask` allows there) or "all" (every action of the three maps, as runs before
-    session 18 did); ``candidate_inset`` (m) None keeps the env's (:attr:`PrimitiveEnv.candidate_inset`).
+    session 18 did); ``candidate_inset`` (m) None keeps the env's (:attr:`PrimitiveEnv.candidate_inset`);
+    ``align_picks`` None keeps stacking's (:attr:`BlockStacking.align_picks`).
     """
 
     task: str = "clutter"
@@ -125,6 +126,7 @@ class TrainConfig:
     angle_head: str = "regression"
     bootstrap: str = "candidates"
     candidate_inset: float | None = None
+    align_picks: bool | None = None
 
     def __post_init__(self) -> None:
         for name, allowed in (("task", TASKS), ("reward", REWARDS), ("exploration", EXPLORATIONS), ("network", NETWORKS),
@@ -135,15 +137,17 @@ class TrainConfig:
             raise ValueError("batch_size, replay_capacity, curve_window and num_objects must be positive")
         if not 0 <= self.angle_exploration <= 1:
             raise ValueError(f"angle_exploration must be in [0, 1], got {self.angle_exploration}")
+        if self.align_picks and self.task != "stacking":
+            raise ValueError(f"align_picks is a stacking setting, not one of task {self.task!r}")
 
 
 #: Values of TrainConfig fields added after runs were saved without them: what those runs used.
-LEGACY_CONFIG = {"angle_exploration": 0.0, "angle_head": "regression", "bootstrap": "all"}
+LEGACY_CONFIG = {"angle_exploration": 0.0, "angle_head": "regression", "bootstrap": "all", "align_picks": False}
 
 
 #: TrainConfig fields a resumed run may change: they narrow the actions the actor chooses among
-#: and the targets bootstrap over, not the learner or the task.
-RESUME_OVERRIDES = ("candidate_inset",)
+#: and the targets bootstrap over, or how a pick is turned, not the learner or the task.
+RESUME_OVERRIDES = ("candidate_inset", "align_picks")
 
 
 def stored_config(config: Mapping[str, object]) -> TrainConfig:
@@ -153,10 +157,10 @@ def stored_config(config: Mapping[str, object]) -> TrainConfig:
 
 def make_env(task: str, *, num_objects: int = 10, object_set: str | None = None, case: int = 1,
              goal_height: int = 4, max_actions: int | None = None, object_seed: int = 0,
-             candidate_inset: float | None = None, align_picks: bool = False) -> PrimitiveEnv:
+             candidate_inset: float | None = None, align_picks: bool | None = None) -> PrimitiveEnv:
     """The env of a task (see :data:`TASKS`) with the given size settings; `candidate_inset` None
     keeps the env's (see :attr:`PrimitiveEnv.candidate_inset`); `align_picks` is stacking's
-    (:attr:`BlockStacking.align_picks`)."""
+    (:attr:`BlockStacking.align_picks`; None keeps the env's)."""
     if align_picks and task != "stacking":
         raise ValueError(f"align_picks is a stacking setting, not one of task {task!r}")
     common = {"max_actions": max_actions, "candidate_inset": candidate_inset}
@@ -322,7 +326,7 @@ def config_env(config: TrainConfig) -> PrimitiveEnv:
     """The env a training run steps: the task and sizes of `config`, objects seeded by its seed."""
     return make_env(config.task, num_objects=config.num_objects, object_set=config.object_set, case=config.case,
                     goal_height=config.goal_height, max_actions=config.max_actions, object_seed=config.seed,
-                    candidate_inset=config.candidate_inset)
+                    candidate_inset=config.candidate_inset, align_picks=config.align_picks)
 
 
 def config_agent(config: TrainConfig, env: PrimitiveEnv, device: str | None = None) -> Agent:

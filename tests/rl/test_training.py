@@ -18,7 +18,7 @@ from drake_manip.checkpoint import load_checkpoint
 from drake_manip.models.romannet import PRIMITIVES, load_romannet
 from drake_manip.rl.training import (
     CHECKPOINT, CURVE_CSV, CURVE_PNG, WEIGHTS, TrainConfig, Trainer, candidate_mask, card_path, config_env,
-    episode_seed, failed_action_mask, progress_reference, step_reward, stored_config,
+    episode_seed, failed_action_mask, make_env, progress_reference, step_reward, stored_config,
 )
 
 TINY = TrainConfig(num_objects=2, object_set="cubes", channels=8, blocks=1, batch_size=2, replay_capacity=64,
@@ -260,6 +260,16 @@ def test_a_runs_candidate_inset_overrides_the_envs_and_must_be_a_distance(runs):
             config_env(dc.replace(TINY, candidate_inset=bad))
     with pytest.raises(ValueError, match="a resumed run may change only"):
         Trainer.resume(runs["out"], {"reward": "base"}, command="pytest")
+
+
+def test_aligned_picks_are_a_stacking_setting_and_runs_saved_before_it_took_the_nets_angle():
+    with pytest.raises(ValueError, match="align_picks is a stacking setting, not one of task 'clutter'"):
+        dc.replace(TINY, align_picks=True)
+    with pytest.raises(ValueError, match="align_picks is a stacking setting"):
+        make_env("suction", align_picks=True)
+    assert stored_config(dc.asdict(TINY) | {"align_picks": None}).align_picks is None
+    legacy = {k: v for k, v in dc.asdict(dc.replace(TINY, task="stacking")).items() if k != "align_picks"}
+    assert stored_config(legacy).align_picks is False
 
 
 def test_failed_action_mask_covers_a_disc_around_each_failure_for_its_primitive_only():
