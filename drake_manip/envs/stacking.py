@@ -8,8 +8,8 @@ task is done when the ground-truth stack (`stack_height` of the cubes not in the
 the goal; `info` reports both heights. The cell's fingers are coupled (`coupled_fingers`): with
 independent fingers a scripted place on ground truth failed 10 of 51 times, the cube pulled
 sideways as the grip eased off (results/diagnostics/stacking_oracle.py --trace). The learner's
-places go on cubes only (`place_on_objects`), and its picks and places keep `candidate_inset`
-inside a cube's outline.
+places go on cubes only (`place_on_objects`), its picks and places keep `candidate_inset`
+inside a cube's outline, and its picks turn square to the cube's faces (`align_picks`).
 """
 
 from __future__ import annotations
@@ -66,11 +66,14 @@ class BlockStacking(PrimitiveEnv):
     #: results/romannet_stacking_inset/eval_it1000_goal4_*).
     candidate_inset = 0.4 * BLOCK_SIZE
     #: Picks turn to the nearer angle square to the cube's faces seen in depth (`face_yaw`) instead of
-    #: the learner's: the finger pads do not square a cube gripped askew, and a scripted policy
-    #: picking 22.5° off the yaw failed 3 of 44 places where one square to it failed 1 of 103
-    #: (results/diagnostics/stacking_oracle_goal4_pick_angle_offset22.5.txt). Off by default; the
-    #: keyword `align_picks` of `__init__` sets it for one env.
-    align_picks = False
+    #: taking the learner's. The finger pads do not square a cube gripped askew, and a cube held askew
+    #: knocks the column it is released on: a scripted policy picking 22.5° off the yaw failed 3 of 44
+    #: places, one square to it 1 of 103, one placing 22.5° off 0 of 33
+    #: (results/diagnostics/stacking_oracle_goal4_*angle_offset22.5.txt); the shipped stacking weights
+    #: went from 81.9 to 87.6 % action efficiency on the 30 test scenes with aligned picks
+    #: (results/romannet_stacking_inset20/eval_it2000_goal4_30runs*.json). The keyword `align_picks`
+    #: of `__init__` sets it for one env.
+    align_picks = True
 
     def __init__(self, goal_height: int = 4, num_cubes: int = 10, *, scenario: str | Scenario = "rl_cell",
                  max_actions: int | None = None, coupled_fingers: bool = True, align_picks: bool | None = None,

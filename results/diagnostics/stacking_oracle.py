@@ -7,15 +7,17 @@ and yaw of that column's top cube. It prints every step (primitive, success, the
 from ground truth and from depth, the place point's offset from the top cube's centre) and then
 place success and completion over the episodes: what a perfect pixel-and-angle choice gets.
 
-    python results/diagnostics/stacking_oracle.py [--episodes 5] [--goal-height 4] [--seed 0] \
+    python results/diagnostics/stacking_oracle.py [--episodes 5] [--first-episode 0] [--goal-height 4] [--seed 0] \
         [--place-fingertip-height 0.02] [--weights FILE] [--trace] [--independent-fingers] \
         [--candidate-inset M] [--explain-depth] [--save-heightmaps NPZ] \
-        [--pick-angle-offset DEG] [--place-angle-offset DEG]
+        [--pick-angle-offset DEG] [--place-angle-offset DEG] [--[no-]align-picks]
 
 `--weights` plays the greedy RoManNet policy of those weights instead (the evaluation's policy and
 episode seeds; `--candidate-inset` overrides the env's) and prints the same offsets of its places
 from the tallest column's top cube, and the angle it placed at against that cube's yaw: whether a
-learner's failed place missed the stack or landed on it and fell.
+learner's failed place missed the stack or landed on it and fell. Its picks are aligned as the
+env's are (`BlockStacking.align_picks`, on since session 21; traces before then took the net's
+angle: `--no-align-picks`).
 
 `--trace` follows the column's cubes through every place and the move home after it, and for a
 place after which the column is lower prints when a column cube first moved (more than 3 mm),
@@ -147,6 +149,7 @@ class ColumnTrace:
 def main() -> None:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--episodes", type=int, default=5)
+    p.add_argument("--first-episode", type=int, default=0, help="start at this episode of the seed's test scenes")
     p.add_argument("--goal-height", type=int, default=4)
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--place-fingertip-height", type=float, default=planning.PLACE_FINGERTIP_HEIGHT)
@@ -162,8 +165,9 @@ def main() -> None:
     p.add_argument("--candidate-inset", type=float, metavar="M",
                    help="with --weights: the learner's picks and places this far (m) inside a cube's outline "
                         "(default: the env's)")
-    p.add_argument("--align-picks", action="store_true",
-                   help="with --weights: the learner's picks turn square to the cube's faces (BlockStacking.align_picks)")
+    p.add_argument("--align-picks", action=argparse.BooleanOptionalAction,
+                   help="picks turn square to the cube's faces seen in depth (BlockStacking.align_picks; default: "
+                        "the env's with --weights, off for the oracle, which picks at the cube's true yaw)")
     p.add_argument("--pick-angle-offset", type=float, default=0.0, metavar="DEG",
                    help="the oracle picks this far off the cube's yaw (degrees)")
     p.add_argument("--place-angle-offset", type=float, default=0.0, metavar="DEG",
@@ -176,13 +180,15 @@ def main() -> None:
     planning.PLACE_FINGERTIP_HEIGHT = args.place_fingertip_height
     print(f"place fingertip height {args.place_fingertip_height} m")
     env = BlockStacking(args.goal_height, 10, coupled_fingers=not args.independent_fingers,
-                        candidate_inset=args.candidate_inset, align_picks=args.align_picks)
-    print(f"coupled fingers: {not args.independent_fingers}, candidate inset {env.candidate_inset} m")
+                        candidate_inset=args.candidate_inset,
+                        align_picks=args.align_picks if args.align_picks is not None or args.weights else False)
+    print(f"coupled fingers: {not args.independent_fingers}, candidate inset {env.candidate_inset} m, "
+          f"aligned picks: {env.align_picks}")
     z_table = env.obs_workspace.z_table
     trace = ColumnTrace(env) if args.trace else None
     places = place_successes = completed = failed_simulations = 0
     saved = {"depth": [], "true": [], "depth_rule": [], "positions": []}
-    for episode in range(args.episodes):
+    for episode in range(args.first_episode, args.first_episode + args.episodes):
         obs, info = env.reset(seed=episode_seed(args.seed, episode, EVAL_STREAM))
         done, prev_q = False, None
         while not done:
