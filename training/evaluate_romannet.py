@@ -8,7 +8,8 @@ file at the start of every run and frozen during it, or with --online-learning t
 step's own transition as the public code's test mode does (no replay), and with
 --avoid-repeated-failures not repeating a failed action on an unchanged heightmap; per case: completion rate,
 pick success and action efficiency (drake_manip.evaluation.rl_metrics). Arrangements run all 11 cases unless --case is given; clutter
-tests on 30 objects by default (training used 10). Prints a table and writes JSON (--out, default
+tests on 30 objects by default (training used 10); stacking's picks turn square to the cube's faces unless
+--no-align-picks (BlockStacking.align_picks). Prints a table and writes JSON (--out, default
 beside the weights), kept current as runs finish ("complete": false until the last), so a stopped
 evaluation can be read and --resume'd; --card appends the table to the weights' model card. Each run builds its own
 env from its seed (drake_manip.rl.evaluation), so --workers / --ray-address (as for the grasping

@@ -133,3 +133,9 @@ def test_evaluation_refuses_aligned_picks_outside_stacking(script, capsys, tmp_p
         script("training/evaluate_romannet.py").main(["--weights", str(tmp_path / "any.safetensors"), "--task", "clutter",
                                                       "--align-picks"])
     assert "--align-picks is for --task stacking, not clutter" in capsys.readouterr().err
+
+
+def test_evaluation_files_record_whether_stacking_picks_were_aligned(script):
+    aligned_picks = script("training/evaluate_romannet.py").aligned_picks
+    assert aligned_picks("stacking", None) is True and aligned_picks("stacking", False) is False
+    assert aligned_picks("clutter", None) is None  # as files written before the setting existed
