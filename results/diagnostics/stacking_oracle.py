@@ -57,9 +57,15 @@ from drake_manip.rl.training import EVAL_STREAM, act_and_step, angle_bin, episod
 
 
 def cube_yaws(env: BlockStacking) -> np.ndarray:
-    """Each cube's yaw (rad, about world z) from its pose; a cube's yaw repeats every π/2."""
+    """Each cube's yaw (rad, about world z): the heading of its body x axis, or of its y or z axis
+    where x stands more upright than 45° (a cube lying on a side); a cube's yaw repeats every π/2."""
     context = env.station.plant.GetMyContextFromRoot(env.simulator.get_context())
-    return np.array([b.EvalPoseInWorld(context).rotation().ToRollPitchYaw().yaw_angle() for b in env._bodies])
+    yaws = []
+    for body in env._bodies:
+        R = body.EvalPoseInWorld(context).rotation().matrix()
+        axis = next(R[:, j] for j in range(3) if abs(R[2, j]) < np.sqrt(0.5))
+        yaws.append(math.atan2(axis[1], axis[0]))
+    return np.array(yaws)
 
 
 def action_at(env: BlockStacking, primitive: int, p_W: np.ndarray, yaw: float) -> list[int]:
