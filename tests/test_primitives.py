@@ -1,4 +1,5 @@
-"""Primitives executed on real station diagrams: pick, push, place (stacking), suction, Baxter."""
+"""Primitives executed on real station diagrams: pick, push, place (stacking), suction, Baxter, and a
+pick whose arm cannot follow its path."""
 
 import os
 
@@ -139,3 +140,17 @@ def test_baxter_picks_a_cube():
     assert outcome.result.status == "done", outcome.result.message
     assert outcome.result.grasped
     assert object_lifted(z0, _p(station, simulator, 0)[2])
+
+
+def test_a_pick_whose_arm_cannot_follow_its_path_says_so(rl_two_cubes):
+    """At (0.61, 0.15) with θ 93° the IK branch drives the UR5e into the cell: the joints end up to
+    0.35 rad short of the path and the tool 17 cm above the table; at 3.5° the arm follows."""
+    station, simulator = rl_two_cubes
+    _place(station, simulator, 0, [0.3, -0.15])
+    _place(station, simulator, 1, [0.3, 0.15])
+    blocked = run_primitive(station, simulator, "pick", [0.609, 0.147, CUBE], np.radians(93.0)).result
+    run_primitive(station, simulator, "home")
+    followed = run_primitive(station, simulator, "pick", [0.609, 0.147, CUBE], np.radians(3.5)).result
+    run_primitive(station, simulator, "home")
+    assert "approach: the arm ended" in blocked.message and "from its path" in blocked.message
+    assert followed.status == "done" and followed.message == ""

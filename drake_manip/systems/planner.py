@@ -13,13 +13,19 @@ from drake_manip.planning import MotionPlanner, Phase, PlanningError, PrimitiveR
 
 UPDATE_PERIOD = 0.01
 GRASP_MIN_WIDTH = 0.004
+#: rad: a joint this far from where its phase ends, when the phase ends, did not follow the path:
+#: in 2 greedy stacking episodes phases ended within 0.042 rad
+#: (results/diagnostics/planner_tracking_error_stacking_seed0_2episodes.txt), and the pick that
+#: stalled 17 cm above a cube 0.25 rad short (results/diagnostics/stacking_pick_angle_probe_seed2_run12.txt).
+OFF_PATH = 0.1
 
 
 @dc.dataclass(frozen=True)
 class PrimitiveResult:
     """How a primitive ended: "running", "done", "infeasible" (arm never moved) or "failed".
 
-    `grasped` is what a robot observes: the gripper stopped before fully closing, or the suction
+    `message` also names each phase the arm ended more than OFF_PATH from (blocked, not
+    following its path), though the primitive still ran to its end. `grasped` is what a robot observes: the gripper stopped before fully closing, or the suction
     cup sealed. `ik_solves`/`ik_time` and `plan_wall_time` say what planning cost.
     """
 
@@ -46,6 +52,7 @@ class _Execution:
     q_hold: np.ndarray | None = None
     ee_command: float = 0.0
     ee_measured: float = 0.0  # the gripper width when the current phase started (its ee_ramp's origin)
+    off_path: tuple[str, ...] = ()  # the phases the arm ended away from their path, said in the result
 
 
 class PrimitivePlanner(LeafSystem):
@@ -124,6 +131,7 @@ class PrimitivePlanner(LeafSystem):
             start, end = phase.ee_ramp
             return dc.replace(ex, ee_command=ex.ee_measured + start + (end - start) * tau / phase.trajectory.end_time())
         q_end = phase.trajectory.value(min(tau, phase.trajectory.end_time())).ravel()
+        ex = self._check_path(context, ex, phase.name, q_end)
         rest = ex.phases[1:]
         if phase.then is not None:
             if not stopped_early:
@@ -136,12 +144,22 @@ class PrimitivePlanner(LeafSystem):
             return self._finish(ex, t, q_end, ee_state, "done", "")
         return self._enter(dc.replace(ex, phases=rest, q_hold=q_end), t, float(ee_state[0]))
 
+    def _check_path(self, context, ex: _Execution, phase: str, q_end: np.ndarray) -> _Execution:
+        """`ex` noting the phase if the measured arm ended more than OFF_PATH from q_end."""
+        error = np.abs(self.get_input_port(1).Eval(context)[: self._n] - q_end)
+        joint = int(np.argmax(error))
+        if error[joint] <= OFF_PATH:
+            return ex
+        note = f"{phase}: the arm ended {error[joint]:.2f} rad from its path at joint {joint + 1} (blocked?)"
+        return dc.replace(ex, off_path=ex.off_path + (note,))
+
     def _finish(self, ex, t, q_end, ee_state, status, message) -> _Execution:
         if self._suction:
             grasped, width = bool(ee_state[0] > 0.5), 0.0
         else:
             width = float(ee_state[0])
             grasped = ex.ee_command < GRASP_MIN_WIDTH and width > GRASP_MIN_WIDTH
+        message = "; ".join((*ex.off_path, message)) if message else "; ".join(ex.off_path)
         result = dc.replace(ex.result, status=status, message=message, sim_end=t, grasped=grasped,
                             gripper_width=width)
         return _Execution(result, (), t, q_end, ex.ee_command)

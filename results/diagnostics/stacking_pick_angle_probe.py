@@ -64,8 +64,8 @@ def main() -> None:
                       f"p_WT {X_WT.translation().round(3)}, rpy_WT {rpy.round(1)}, cube {env._positions()[args.cube].round(3)}")
         env._park_ejected = sample
         _, _, _, _, info = env.step([1, *args.cell, 0])
-        print(f"θ {theta_deg}°: pick success {info['success']}, grasped {info['grasped']}, planner {info['planner_status']}",
-              flush=True)
+        print(f"θ {theta_deg}°: pick success {info['success']}, grasped {info['grasped']}, planner {info['planner_status']}"
+              f"{': ' + info['planner_message'] if info['planner_message'] else ''}", flush=True)
         env.close()
 
 
