@@ -312,7 +312,7 @@ class PrimitiveEnv(gym.Env):
         """Turn the action into a world pose, run it (or skip it) and send the arm home."""
         workspace = self._action_workspace(primitive)
         depth = self._obs[1] if workspace is self.obs_workspace else self._heightmap(workspace)[1]
-        theta = self._executed_angle(primitive, depth, workspace, row, col, k)
+        theta = self._executed_angle(primitive, depth, row, col, k)
         p_W = workspace.pixel_to_world(row, col, float(depth[row, col]))
         held_before = self._held()
         p_WO_before = self._positions()
@@ -339,8 +339,7 @@ class PrimitiveEnv(gym.Env):
                           status, message, grasped, held_before, held_after, p_WO_before, p_WO_after,
                           lifted)
 
-    def _executed_angle(self, primitive: str, depth: np.ndarray, workspace: Workspace, row: int, col: int,
-                        k: int) -> float:
+    def _executed_angle(self, primitive: str, depth: np.ndarray, row: int, col: int, k: int) -> float:
         """θ (rad) at which the primitive of angle bin `k` runs at cell (row, col): the bin's angle;
         a task may turn it to what it sees in `depth` there."""
         return k * (2 * np.pi if primitive == "push" else np.pi) / self.n_angles

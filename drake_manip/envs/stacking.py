@@ -87,8 +87,8 @@ class BlockStacking(PrimitiveEnv):
         cell.end_effector.coupled_fingers = coupled_fingers
         super().__init__(cell, max_actions=max_actions or ACTIONS_PER_LEVEL * (goal_height - 1), **kwargs)
 
-    def _executed_angle(self, primitive, depth, workspace, row, col, k) -> float:
-        theta = super()._executed_angle(primitive, depth, workspace, row, col, k)
+    def _executed_angle(self, primitive, depth, row, col, k) -> float:
+        theta = super()._executed_angle(primitive, depth, row, col, k)
         yaw = face_yaw(depth, row, col) if self.align_picks and primitive == "pick" else None
         return theta if yaw is None else square_to(theta, yaw) % np.pi  # a pick's θ repeats every π
 

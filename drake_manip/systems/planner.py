@@ -159,7 +159,7 @@ class PrimitivePlanner(LeafSystem):
         else:
             width = float(ee_state[0])
             grasped = ex.ee_command < GRASP_MIN_WIDTH and width > GRASP_MIN_WIDTH
-        message = "; ".join((*ex.off_path, message)) if message else "; ".join(ex.off_path)
+        message = "; ".join(filter(None, (*ex.off_path, message)))
         result = dc.replace(ex.result, status=status, message=message, sim_end=t, grasped=grasped,
                             gripper_width=width)
         return _Execution(result, (), t, q_end, ex.ee_command)

@@ -21,6 +21,7 @@ from drake_manip.envs import BlockStacking
 from drake_manip.models.romannet import load_romannet
 from drake_manip.rl.agent import Agent
 from drake_manip.rl.training import EVAL_STREAM, act_and_step, episode_seed, next_prev_q
+from stacking_oracle import after_every_advance, planner_execution
 
 WEIGHTS = "drake_manip/models/pretrained/romannet_stacking.safetensors"
 
@@ -33,19 +34,16 @@ def main() -> None:
     torch.set_num_threads(1)
     agent = Agent(load_romannet(WEIGHTS, None), None)
     env = BlockStacking(4, 10)
-    planner = env.station.diagram.GetSubsystemByName("planner")
-    park, last, errors = env._park_ejected, [None], {}
+    last, errors = [None], {}
 
     def sample() -> None:
-        park()
-        context = planner.GetMyContextFromRoot(env.simulator.get_context())
-        ex = context.get_abstract_state(0).get_value()
+        planner, context, ex = planner_execution(env)
         key = (ex.result.id, len(ex.phases))
         if key != last[0]:  # a phase has just ended: q_hold is where it ended
             last[0] = key
             q = planner.get_input_port(1).Eval(context)[: planner._n]
             errors.setdefault(ex.phases[0].name if ex.phases else "(end)", []).append(np.abs(q - ex.q_hold).max())
-    env._park_ejected = sample
+    after_every_advance(env, sample)
     for episode in range(args.episodes):
         obs, info = env.reset(seed=episode_seed(args.seed, episode, EVAL_STREAM))
         prev_q, done = None, False

@@ -99,6 +99,24 @@ def yaw_error(theta: float, yaw: float) -> float:
     return min(d, 90.0 - d)
 
 
+def after_every_advance(env: BlockStacking, sample) -> None:
+    """Call `sample()` after every simulator advance of the env's steps (chained onto its ejection
+    callback, which each advance calls)."""
+    park = env._park_ejected
+
+    def park_and_sample() -> None:
+        park()
+        sample()
+    env._park_ejected = park_and_sample
+
+
+def planner_execution(env: BlockStacking):
+    """The planner system, its context, and its execution state now (phases left, hold pose, result)."""
+    planner = env.station.diagram.GetSubsystemByName("planner")
+    context = planner.GetMyContextFromRoot(env.simulator.get_context())
+    return planner, context, context.get_abstract_state(0).get_value()
+
+
 class ColumnTrace:
     """Samples, after every simulator advance of one env step, the planner's phase and the poses
     of a column's cubes, the held cubes and the tool (hooked in through the env's ejection callback)."""
@@ -107,15 +125,9 @@ class ColumnTrace:
 
     def __init__(self, env: BlockStacking):
         self.env = env
-        self.planner = env.station.diagram.GetSubsystemByName("planner")
         self.column: list[int] = []
         self.samples: list[tuple] = []
-        park = env._park_ejected
-
-        def park_and_sample() -> None:
-            park()
-            self._sample()
-        env._park_ejected = park_and_sample
+        after_every_advance(env, self._sample)
 
     def start(self, column: list[int], held: list[int]) -> None:
         self.column, self.held, self.samples, self.at_ease_off = list(column), list(held), [], None
@@ -123,7 +135,7 @@ class ColumnTrace:
 
     def _sample(self) -> None:
         root = self.env.simulator.get_context()
-        ex = self.planner.GetMyContextFromRoot(root).get_abstract_state(0).get_value()
+        _, _, ex = planner_execution(self.env)
         phase = ex.phases[0].name if ex.phases else "idle"
         p_WO = self.env._positions()
         tool_z = self.env.station.tool_frame.CalcPoseInWorld(self.env._plant_context()).translation()[2]

@@ -24,6 +24,7 @@ from drake_manip.envs import BlockStacking
 from drake_manip.models.romannet import load_romannet
 from drake_manip.rl.agent import Agent
 from drake_manip.rl.training import EVAL_STREAM, act_and_step, episode_seed, next_prev_q
+from stacking_oracle import after_every_advance, planner_execution
 
 WEIGHTS = "drake_manip/models/pretrained/romannet_stacking.safetensors"
 
@@ -47,14 +48,12 @@ def main() -> None:
             action, obs, _, _, info = act_and_step(env, agent, obs, info, prev_q)
             prev_q = next_prev_q(agent, action)
         env._executed_angle = lambda *_, theta=np.radians(theta_deg): theta
-        planner = env.station.diagram.GetSubsystemByName("planner")
-        park, last = env._park_ejected, [None]
+        last = [None]
 
-        def sample(park=park, env=env, planner=planner, last=last, theta_deg=theta_deg) -> None:
-            park()
+        def sample(env=env, last=last, theta_deg=theta_deg) -> None:
             root = env.simulator.get_context()
-            state = planner.GetMyContextFromRoot(root).get_abstract_state(0).get_value()
-            phase = state.phases[0].name if state.phases else "idle"
+            _, _, ex = planner_execution(env)
+            phase = ex.phases[0].name if ex.phases else "idle"
             if phase != last[0]:
                 last[0] = phase
                 q_l, q_r = env.station.finger_positions(root)
@@ -62,7 +61,7 @@ def main() -> None:
                 rpy = np.degrees(X_WT.rotation().ToRollPitchYaw().vector())
                 print(f"  θ {theta_deg:5.1f}° t={root.get_time():5.2f} {phase:12s} fingers {1000 * q_l:4.1f}/{1000 * q_r:4.1f} mm, "
                       f"p_WT {X_WT.translation().round(3)}, rpy_WT {rpy.round(1)}, cube {env._positions()[args.cube].round(3)}")
-        env._park_ejected = sample
+        after_every_advance(env, sample)
         _, _, _, _, info = env.step([1, *args.cell, 0])
         print(f"θ {theta_deg}°: pick success {info['success']}, grasped {info['grasped']}, planner {info['planner_status']}"
               f"{': ' + info['planner_message'] if info['planner_message'] else ''}", flush=True)
