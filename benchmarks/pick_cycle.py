@@ -1,5 +1,6 @@
 """Pick-cycle benchmark: wall time per pick attempt (detect, plan + execute pick, place, return)
-in the 10-object clutter scenario, median and spread, split by stage.
+in the 10-object clutter scenario, median and spread, split by stage, with the simulated seconds
+per attempt and the real-time factor of the attempts (simulated / wall seconds).
 
     python benchmarks/pick_cycle.py [--policy grconvnet|baseline] [--attempts 10]
 Baseline in the same run: the simple depth-blob policy, so the ratio shows what GR-ConvNet
@@ -38,14 +39,18 @@ def measure(policy: str, attempts: int, seed: int, weights: Path) -> dict:
     station = build_station(scenario, with_planner=True, grasp_detector=detector)
     simulator = station.create_simulator()
     station.spawn_objects(simulator, np.random.default_rng(seed))
-    records = []
-    while len(records) < attempts and objects_on_table(station, simulator.get_context()):
+    records, sim_seconds = [], []
+    context = simulator.get_context()
+    while len(records) < attempts and objects_on_table(station, context):
+        t0 = context.get_time()
         records.append(attempt_pick_and_place(station, simulator, POLICIES[policy], policy, 0, len(records)))
+        sim_seconds.append(context.get_time() - t0)
     stages = ("detect", "pick", "place", "home")
     totals = np.array([sum(r.times.values()) for r in records])
     row = {"policy": policy, "attempts": len(records), "successes": sum(r.success for r in records),
            "wall_median_s": float(np.median(totals)), "wall_p10_s": float(np.percentile(totals, 10)),
-           "wall_p90_s": float(np.percentile(totals, 90))}
+           "wall_p90_s": float(np.percentile(totals, 90)), "sim_median_s": float(np.median(sim_seconds)),
+           "real_time_factor": float(np.sum(sim_seconds) / np.sum(totals))}
     for stage in stages:
         values = [r.times.get(stage, 0.0) for r in records]
         row[f"{stage}_median_s"] = float(np.median(values))

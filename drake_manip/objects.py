@@ -474,6 +474,24 @@ def sample_drop_poses(specs: list[ObjectSpec], region_min_xy, region_max_xy, z_s
     return poses
 
 
+PERTURB_STREAM = 7919  # second word of a perturbation's seed [scene seed, PERTURB_STREAM]: apart from the scene's draws
+
+
+def perturbation_rng(seed: int) -> np.random.Generator:
+    """The generator of the perturbation of the scene drawn with `seed`."""
+    return np.random.default_rng([seed, PERTURB_STREAM])
+
+
+def perturbed(poses: list[RigidTransform], size: float, rng: np.random.Generator) -> list[RigidTransform]:
+    """Each pose moved by uniform draws in [-size, size]: per coordinate (m), and per roll, pitch and
+    yaw angle (rad) of a rotation applied in the object's frame."""
+    out = []
+    for X in poses:
+        dp, drpy = rng.uniform(-size, size, 3), rng.uniform(-size, size, 3)
+        out.append(RigidTransform(X.rotation().multiply(RotationMatrix(RollPitchYaw(drpy))), X.translation() + dp))
+    return out
+
+
 # Objects taken out of the scene go to a row of parking spots far outside the cell and the camera
 # view, locked there (zero velocity, no gravity integration, no contacts): spot i for object i.
 p_WPark0 = np.array([0.0, 5.0, 0.0])
@@ -488,7 +506,7 @@ def park(plant, plant_context, body, slot: int) -> None:
 
 
 def settle(simulator, plant, instances, *, max_time: float = 3.0, speed_tol: float = 0.01,
-           z_floor: float = -0.05, check_period: float = 0.05, table_xy=None) -> float:
+           z_floor: float = -0.05, check_period: float = 0.05, table_xy=None, between=None) -> float:
     """Advance `simulator` until every listed object rests, or for `max_time` of sim time.
 
     An object rests when its origin's speed and its angular speed times 5 cm are both below
@@ -497,6 +515,7 @@ def settle(simulator, plant, instances, *, max_time: float = 3.0, speed_tol: flo
     `z_floor` outside `table_xy` (the table top's (min xy, max xy)) rolled off the table: it is
     parked (`park`, spot = its index) and out of play. Raises RuntimeError if a pose or velocity is
     not finite or an object fell below `z_floor` anywhere else (through the surface).
+    `between(context)` is called after every advance (the station's sleeping).
     """
     context = simulator.get_mutable_context()
     plant_context = plant.GetMyMutableContextFromRoot(context)
@@ -506,6 +525,8 @@ def settle(simulator, plant, instances, *, max_time: float = 3.0, speed_tol: flo
     while True:
         t = min(context.get_time() + check_period, t_end)
         simulator.AdvanceTo(t)
+        if between is not None:
+            between(context)
         resting = True
         for i, body in enumerate(bodies):
             if body.is_locked(plant_context):

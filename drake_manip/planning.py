@@ -143,6 +143,7 @@ class MotionPlanner:
         self.ik_solves = 0
         self.ik_time = 0.0
         self._keyframe_seed = self.home_q
+        self.speed_scale = 1.0  # every timed path's speed is scaled by this (recovery's safe retry slows it)
 
     # ---- kinematics -------------------------------------------------------------------------
     def _full_q(self, q_arm: np.ndarray) -> np.ndarray:
@@ -220,13 +221,13 @@ class MotionPlanner:
         """A rest-to-rest cubic in joint space whose peak speed (1.5× mean) is `speed` times the
         limits."""
         duration = max(0.3, 1.5 * float(np.max(np.abs(q_to - q_from) / (speed * self._vmax))))
-        return _rest_to_rest([0.0, duration], [q_from, q_to])
+        return _rest_to_rest([0.0, duration / self.speed_scale], [q_from, q_to])
 
     def cartesian_path(self, qs: list[np.ndarray], length: float) -> PiecewisePolynomial:
         """Timed path through an IK chain at about CARTESIAN_SPEED along the line."""
         duration = max(0.3, length / CARTESIAN_SPEED,
                        1.5 * float(np.max(np.abs(qs[-1] - qs[0]) / self._vmax)))
-        return _rest_to_rest(np.linspace(0.0, duration, len(qs)), qs)
+        return _rest_to_rest(np.linspace(0.0, duration / self.speed_scale, len(qs)), qs)
 
     @staticmethod
     def hold(q: np.ndarray, duration: float) -> PiecewisePolynomial:

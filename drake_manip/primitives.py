@@ -11,10 +11,10 @@ from collections.abc import Callable
 import numpy as np
 
 from drake_manip.planning import PrimitiveRequest
+from drake_manip.station import CHECK_PERIOD
 from drake_manip.systems.planner import PrimitiveResult
 
 _ids = itertools.count(1)
-CHECK_PERIOD = 0.05
 
 
 @dc.dataclass(frozen=True)
@@ -46,6 +46,7 @@ def run_primitive(station, simulator, primitive: str, p_W=(0.0, 0.0, 0.0), theta
         simulator.AdvanceTo(context.get_time() + CHECK_PERIOD)
         if after_advance is not None:
             after_advance()
+        station.between_advances(context)
         result = result_port.Eval(context)
         if result.id == request.id and result.status != "running":
             break

@@ -164,9 +164,15 @@ class PlantSettings:
 
 @dc.dataclass
 class SimulatorSettings:
-    """Simulator settings; 0 realtime rate means as fast as possible (headless training)."""
+    """Simulator settings; 0 realtime rate means as fast as possible (headless training).
+
+    `sleeping`: objects at rest out of reach of the tool and of moving objects are locked until
+    something comes near (`drake_manip.sleeping`), which makes a cluttered cell several times
+    faster to simulate.
+    """
 
     target_realtime_rate: float = 0.0
+    sleeping: bool = True
 
 
 @dc.dataclass

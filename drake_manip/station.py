@@ -34,6 +34,8 @@ from pydrake.systems.sensors import CameraInfo, RgbdSensor
 from drake_manip import assets, objects
 from drake_manip.robots import DEFAULT_BASE_POSES, ArmModel, add_arm, offline_parser
 from drake_manip.scenario import BinConfig, PlantSettings, Scenario
+from drake_manip.sleeping import Sleeper
+from drake_manip.snapshot import Recovery, Snapshot
 from drake_manip.systems.arm_interface import arm_interface
 from drake_manip.systems.depth_noise import DepthNoise
 from drake_manip.systems.gripper import FINGER_GAINS, parallel_gripper_controller
@@ -44,6 +46,8 @@ RENDERER = "vtk"
 PALM_HEIGHT = 0.03
 FINGER_JOINTS = ("left_finger_joint", "right_finger_joint")  # the parallel gripper's, in parallel_gripper.sdf
 DROP_BOX_HEIGHT = 0.3  # taller than the pile of dropped objects, so none escapes over the walls
+CHECK_PERIOD = 0.05    # s: simulated time between the station's checks (sleeping, primitive results)
+SPAWN_TRIES = 3        # drops of a scene tried before spawning gives up
 
 
 @dc.dataclass
@@ -63,6 +67,7 @@ class Station:
     camera_info: CameraInfo
     X_WC: RigidTransform
     bins: dict[str, BinConfig]
+    sleeper: Sleeper | None = None  # puts resting objects to sleep between advances (scenario.simulator.sleeping)
 
     def create_simulator(self) -> Simulator:
         """A Simulator on a fresh context, with the arm commanded to hold its start pose."""
@@ -94,6 +99,22 @@ class Station:
                 self.plant.GetJointByName(joint, self.end_effector).set_translation(
                     plant_context, ee.stroke / 2)
 
+    def advance(self, simulator: Simulator, t_end: float) -> None:
+        """Advance `simulator` to `t_end` in CHECK_PERIOD steps, updating the sleeper between them."""
+        context = simulator.get_context()
+        while context.get_time() < t_end:
+            simulator.AdvanceTo(min(context.get_time() + CHECK_PERIOD, t_end))
+            self.between_advances(context)
+
+    def between_advances(self, context) -> None:
+        """What the station does between two simulator advances: wake and put objects to sleep."""
+        if self.sleeper is not None:
+            self.sleeper.update(context)
+
+    def motion_planner(self):
+        """The MotionPlanner of a station built with its planner."""
+        return self.diagram.GetSubsystemByName("planner").motion_planner
+
     def initial_q(self) -> np.ndarray:
         """The arm's start configuration: the scenario's `initial_q`, else the arm's home."""
         return _initial_q(self.scenario, self.arm)
@@ -109,18 +130,41 @@ class Station:
         """The free body of object i."""
         return objects.object_body(self.plant, self.object_instances[i])
 
-    def spawn_objects(self, simulator: Simulator, rng: np.random.Generator | None = None) -> float:
+    def spawn_objects(self, simulator: Simulator, rng: np.random.Generator | None = None, *,
+                      perturb: float = 0.0, perturb_rng: np.random.Generator | None = None,
+                      recoveries: list | None = None) -> float:
         """Drop the scenario's objects at random poses over the spawn region and let them settle.
 
         With `objects.drop_box`, they fall into the drop box, settle, and the box is removed
         (the clutter protocol). An object that rolls off the table is parked (`objects.settle`).
+        `perturb` (m and rad) moves every drop pose by a uniform draw of at most that much per
+        coordinate and roll-pitch-yaw angle, from `perturb_rng`: the same scene, another contact
+        history. A drop whose simulation fails (Drake raises) is undone and drawn again, up to
+        SPAWN_TRIES times, each noted in `recoveries` (`drake_manip.recovery.Recovery`).
         Returns the simulated time spent settling.
         """
-        cfg = self.scenario.objects
-        rng = rng if rng is not None else np.random.default_rng(cfg.seed)
+        rng = rng if rng is not None else np.random.default_rng(self.scenario.objects.seed)
+        snapshot = Snapshot(self, simulator)
+        for attempt in range(SPAWN_TRIES):
+            try:
+                return self._drop_and_settle(simulator, rng, perturb, perturb_rng)
+            except RuntimeError as error:
+                last = attempt == SPAWN_TRIES - 1
+                if recoveries is not None:
+                    recoveries.append(Recovery("spawn", f"drop {attempt + 1}: {error}", not last,
+                                               round(simulator.get_context().get_time(), 3)))
+                snapshot.restore()
+                if last:
+                    raise RuntimeError(f"spawning failed {SPAWN_TRIES} times; last: {error}") from error
+        raise AssertionError("unreachable")
+
+    def _drop_and_settle(self, simulator: Simulator, rng: np.random.Generator, perturb: float,
+                         perturb_rng: np.random.Generator | None) -> float:
         lo, hi = self.spawn_region()
         z = self.scenario.workspace.table_height
         poses = objects.sample_drop_poses(self.objects, lo, hi, z, rng)
+        if perturb > 0:
+            poses = objects.perturbed(poses, perturb, perturb_rng if perturb_rng is not None else rng)
         context = simulator.get_mutable_context()
         plant_context = self.plant.GetMyMutableContextFromRoot(context)
         if self.drop_box is not None:
@@ -129,9 +173,12 @@ class Station:
             body = objects.object_body(self.plant, instance)
             self.plant.SetFreeBodyPose(plant_context, body, X_WO)
             self.plant.SetFreeBodySpatialVelocity(plant_context, body, SpatialVelocity.Zero())
-        settle_kwargs = dict(z_floor=z - 0.05, max_time=4.0, table_xy=self.scenario.workspace.table_xy())
+        settle_kwargs = dict(z_floor=z - 0.05, max_time=4.0, table_xy=self.scenario.workspace.table_xy(),
+                             between=self.between_advances)
         t = objects.settle(simulator, self.plant, self.object_instances, **settle_kwargs)
         if self.drop_box is not None:
+            if self.sleeper is not None:
+                self.sleeper.wake_all(context)  # the pile must fall apart when its walls go
             objects.remove_drop_box(self.plant, plant_context, self.drop_box)
             t += objects.settle(simulator, self.plant, self.object_instances, **settle_kwargs)
         return t
@@ -350,7 +397,20 @@ def build_station(scenario: Scenario, *, with_planner: bool = False, grasp_detec
         _connect_grasp_detector(builder, station, grasp_detector, camera)
     station.diagram = builder.Build()
     station.diagram.set_name(scenario.name)
+    if scenario.simulator.sleeping:
+        station.sleeper = Sleeper(station, tool_box(scenario))
     return station
+
+
+def tool_box(scenario: Scenario) -> tuple[np.ndarray, np.ndarray]:
+    """(centre p_TB, half extents) of the box in the tool frame T (+z along the approach) holding
+    the end effector: the gripper's palm and fingers open at full stroke, or the suction cup."""
+    ee = scenario.end_effector
+    if ee.type == "parallel_gripper":
+        top, bottom = -(ee.finger_length + PALM_HEIGHT - 0.01), 0.01  # the palm's top, the fingertips (tcp_z)
+        half = [(ee.finger_width + 0.02) / 2, ee.stroke / 2 + ee.finger_thickness + 0.01, (bottom - top) / 2]
+        return np.array([0.0, 0.0, (top + bottom) / 2]), np.array(half)
+    return np.array([0.0, 0.0, -ee.cup_length / 2]), np.array([ee.cup_radius, ee.cup_radius, ee.cup_length / 2])
 
 
 def _connect_grasp_detector(builder, station: Station, detector, camera: dict) -> None:

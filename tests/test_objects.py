@@ -23,7 +23,7 @@ from pydrake.systems.framework import DiagramBuilder
 
 from drake_manip.robots import offline_parser
 from drake_manip.objects import (
-    DENSITY_KG_M3, OBJECT_SETS, TOY_BLOCK_KINDS, add_objects, drop_box_sdf, hold_drop_box,
+    DENSITY_KG_M3, OBJECT_SETS, TOY_BLOCK_KINDS, add_objects, drop_box_sdf, hold_drop_box, perturbation_rng, perturbed,
     PARK_SPACING, make_objects, object_body, p_WPark0, remove_drop_box, sample_drop_poses, settle, toy_block,
 )
 
@@ -261,3 +261,18 @@ def test_drop_box_holds_cubes_until_removed():
     assert plant.EvalBodyPoseInWorld(plant_context, box_body).translation()[2] == pytest.approx(2.001)
     p_WO = _positions(plant, plant_context, instances)
     assert np.all(p_WO[:, 2] > 0.0) and np.all(np.abs(p_WO[:, :2]) < 0.5)
+
+
+def test_perturbed_moves_each_pose_by_at_most_its_size_reproducibly():
+    from pydrake.math import RollPitchYaw
+
+    poses = [RigidTransform(RollPitchYaw(0.1 * i, 0.2, -0.3 * i), [0.1 * i, -0.2, 0.05]) for i in range(5)]
+    moved = perturbed(poses, 1e-6, perturbation_rng(3))
+    again = perturbed(poses, 1e-6, perturbation_rng(3))
+    other = perturbed(poses, 1e-6, perturbation_rng(4))
+    for X, Y, Z, W in zip(poses, moved, again, other):
+        dp = Y.translation() - X.translation()
+        assert 0 < np.max(np.abs(dp)) <= 1e-6
+        assert X.rotation().inverse().multiply(Y.rotation()).ToAngleAxis().angle() <= np.sqrt(3) * 1e-6
+        np.testing.assert_array_equal(Y.GetAsMatrix4(), Z.GetAsMatrix4())
+        assert not np.array_equal(Y.translation(), W.translation())

@@ -47,7 +47,7 @@ def json_ready(obj):
 
 #: Settings an earlier --out must share with this invocation for its runs to be kept by --resume.
 RESUME_KEYS = ("weights_sha256", "task", "num_objects", "object_set", "goal_height", "max_actions", "seed",
-               "online_learning", "avoid_repeated_failures", "candidate_inset", "align_picks")
+               "online_learning", "avoid_repeated_failures", "candidate_inset", "align_picks", "perturb")
 
 
 def resumable_runs(path: Path, header: dict, keys: list) -> dict:
@@ -99,6 +99,9 @@ def parse_args(argv=None) -> argparse.Namespace:
     p.add_argument("--align-picks", action=argparse.BooleanOptionalAction,
                    help="stacking: picks turn square to the cube's faces seen in depth instead of taking the "
                         "net's angle (default: the env's, BlockStacking.align_picks)")
+    p.add_argument("--perturb", type=float, default=0.0, metavar="EPS",
+                   help="move every drop pose by up to EPS (m and rad, seeded by the scene's seed): the same "
+                        "test scenes with other contact histories")
     add_arguments(p)
     args = p.parse_args(argv)
     try:
@@ -120,7 +123,8 @@ def main(argv=None) -> dict:
                             object_set=args.object_set, goal_height=args.goal_height, max_actions=args.max_actions,
                             seed=args.seed, threads=args.threads, device=args.device,
                             online_learning=args.online_learning, avoid_repeats=args.avoid_repeated_failures,
-                            candidate_inset=args.candidate_inset, align_picks=args.align_picks)
+                            candidate_inset=args.candidate_inset, align_picks=args.align_picks,
+                            perturb=args.perturb)
     keys = [(case, run) for case in cases for run in range(args.runs)]
     out = args.out or args.weights.with_name(f"{args.weights.stem}_eval_{args.task}.json")
     header = {"weights": str(args.weights), "weights_sha256": sha256(args.weights), "task": args.task,
@@ -128,7 +132,7 @@ def main(argv=None) -> dict:
               "object_set": args.object_set, "goal_height": args.goal_height, "max_actions": args.max_actions,
               "seed": args.seed, "online_learning": args.online_learning,
               "avoid_repeated_failures": args.avoid_repeated_failures, "candidate_inset": args.candidate_inset,
-              "align_picks": aligned_picks(args.task, args.align_picks),
+              "align_picks": aligned_picks(args.task, args.align_picks), "perturb": args.perturb,
               "command": command_line()}
     logs = resumable_runs(out, header, keys) if args.resume and out.exists() else {}
 
@@ -147,7 +151,8 @@ def main(argv=None) -> dict:
         logs[key] = log
         write_json(out, report(False))
         print(f"{case_name(args.task, key[0])} run {key[1] + 1}/{args.runs}: {log.done_reason} after "
-              f"{log.actions} actions, {log.successful_picks}/{log.picks} picks successful, {log.ejected} ejected"
+              f"{log.actions} actions, {log.successful_picks}/{log.picks} picks successful, {log.ejected} ejected, "
+              f"{len(log.recoveries)} failed simulations ({sum(r['recovered'] for r in log.recoveries)} recovered)"
               + (f" ({log.error})" if log.error else ""), flush=True)
 
     def lost(key, error) -> EpisodeLog:  # a run whose worker crashed on every try: counted as a failed simulation

@@ -48,6 +48,7 @@ from __future__ import annotations
 
 import copy
 import dataclasses as dc
+import functools
 from typing import Callable
 
 import gymnasium as gym
@@ -59,7 +60,8 @@ from drake_manip.camera import Workspace, heightmap
 from drake_manip.ejection import EjectionGuard
 from drake_manip.evaluation.success import heightmap_changed, object_lifted
 from drake_manip.planning import PUSH_LENGTH
-from drake_manip.primitives import run_primitive
+from drake_manip.recovery import SimulationFailed, run_recoverable
+from drake_manip.snapshot import Recovery, Snapshot
 from drake_manip.scenario import Scenario, load_scenario
 from drake_manip.station import build_station
 
@@ -70,6 +72,7 @@ FREE_HEIGHT = 0.005     # m: heightmap cells lower than this read as bare surfac
 REACH_MARGIN = 0.03     # m: added to the end effector's half-width when deciding a skip
 HOLD_MARGIN = 0.01      # m: the tool is inside an object's bounding sphere plus this: held
 ACTIONS_PER_OBJECT = 5  # default action cap of object-moving tasks: this many primitives per object
+SIMULATION_FAILED = "simulation_failed"  # planner status of a step whose simulation failed on its retry too
 
 
 def task_scenario(scenario: str | Scenario, object_set: str, count: int, seed: int, drop_box: bool) -> Scenario:
@@ -151,7 +154,7 @@ class PrimitiveEnv(gym.Env):
     def __init__(self, scenario: Scenario, *, max_actions: int, n_angles: int = N_ANGLES,
                  max_failed_attempts: int = MAX_FAILED_ATTEMPTS, skip_unreachable: bool = True,
                  reward_fn: Callable[[dict], float] = success_reward, render_mode: str | None = None,
-                 candidate_inset: float | None = None):
+                 candidate_inset: float | None = None, perturb: float = 0.0):
         if render_mode is not None and render_mode not in self.metadata["render_modes"]:
             raise ValueError(f"render_mode must be one of {self.metadata['render_modes']} or None, "
                              f"got {render_mode!r}")
@@ -162,6 +165,9 @@ class PrimitiveEnv(gym.Env):
             if not candidate_inset >= 0:
                 raise ValueError(f"candidate_inset must be a distance >= 0 m, got {candidate_inset!r}")
             self.candidate_inset = float(candidate_inset)
+        if not perturb >= 0:
+            raise ValueError(f"perturb must be a size >= 0 (m and rad), got {perturb!r}")
+        self.perturb = float(perturb)
         self.render_mode = render_mode
         self.n_angles = n_angles
         self.max_actions = max_actions
@@ -192,6 +198,8 @@ class PrimitiveEnv(gym.Env):
         self._actions = 0
         self._failures = 0
         self._ejected = 0
+        self._recoveries: list[Recovery] = []  # this episode's, from the spawn on
+        self._perturb_rng: np.random.Generator | None = None
         self._objects_total = 0
         self._occupied_at_start = 0
 
@@ -208,6 +216,11 @@ class PrimitiveEnv(gym.Env):
                 body.Unlock(plant_context)
         self._in_play[:] = True
         self.simulator.Initialize()
+        if self.station.sleeper is not None:
+            self.station.sleeper.resync(context)
+        self._recoveries = []
+        if self.perturb > 0:
+            self._perturb_rng = objects.perturbation_rng(seed if seed is not None else int(self.np_random.integers(2**31)))
         self._spawn(self.np_random, options or {})
         self._actions = 0
         self._failures = 0
@@ -264,8 +277,10 @@ class PrimitiveEnv(gym.Env):
 
     # ---- task hooks (defaults suit clutter-like tasks) --------------------------------------
     def _spawn(self, rng: np.random.Generator, options: dict) -> None:
-        """Put the task's objects in the scene: the station's random drop by default."""
-        self.station.spawn_objects(self.simulator, rng)
+        """Put the task's objects in the scene: the station's random drop by default (moved by up to
+        `perturb` from `_perturb_rng`)."""
+        self.station.spawn_objects(self.simulator, rng, perturb=self.perturb, perturb_rng=self._perturb_rng,
+                                   recoveries=self._recoveries)
 
     def _begin_task(self, depth_hm: np.ndarray) -> None:
         """Remember what progress is measured against, from the first observation of a (sub)task:
@@ -320,17 +335,7 @@ class PrimitiveEnv(gym.Env):
                 depth, workspace, primitive, row, col, theta):
             status, message, grasped = "skipped", "nothing within reach in the heightmap", False
         else:
-            self._guard.install(self.simulator)
-            try:
-                result = run_primitive(self.station, self.simulator, primitive, p_W, theta,
-                                       after_advance=self._park_ejected).result
-                status, message, grasped = result.status, result.message, bool(result.grasped)
-                if status != "infeasible":  # the arm moved: park it out of the camera's view again
-                    home = run_primitive(self.station, self.simulator, "home", after_advance=self._park_ejected).result
-                    if home.status != "done":
-                        message = f"{message}; home {home.status}: {home.message}".lstrip("; ")
-            finally:
-                self.simulator.clear_monitor()
+            status, message, grasped = self._run(primitive, p_W, theta)
         p_WO_after = self._positions()
         held_after = self._held()
         lifted = next((i for i in held_after if primitive == "pick"
@@ -338,6 +343,33 @@ class PrimitiveEnv(gym.Env):
         return Transition(primitive, (PRIMITIVES.index(primitive), row, col, k), float(theta), p_W,
                           status, message, grasped, held_before, held_after, p_WO_before, p_WO_after,
                           lifted)
+
+    def _run(self, primitive: str, p_W, theta: float) -> tuple[str, str, bool]:
+        """Simulate the primitive and the way home, each `recoverable`: (planner status, message,
+        grasped). If a retry fails too, the scene is back to before the step, whose status says so."""
+        in_play, ejected = self._in_play.copy(), self._ejected
+        before = Snapshot(self.station, self.simulator)
+
+        def restored() -> None:  # what a failed try parked is back in the scene
+            self._in_play[:], self._ejected = in_play, ejected
+
+        self._guard.install(self.simulator)
+        try:
+            step = functools.partial(run_recoverable, self.station, self.simulator, recoveries=self._recoveries,
+                                     after_advance=self._park_ejected, on_restore=restored)
+            result = step(primitive, p_W, theta).result
+            status, message, grasped = result.status, result.message, bool(result.grasped)
+            if status != "infeasible":  # the arm moved: park it out of the camera's view again
+                home = step("home").result
+                if home.status != "done":
+                    message = f"{message}; home {home.status}: {home.message}".lstrip("; ")
+        except SimulationFailed as error:
+            before.restore()
+            restored()
+            status, message, grasped = SIMULATION_FAILED, str(error), False
+        finally:
+            self.simulator.clear_monitor()
+        return status, message, grasped
 
     def _executed_angle(self, primitive: str, depth: np.ndarray, row: int, col: int, k: int) -> float:
         """θ (rad) at which the primitive of angle bin `k` runs at cell (row, col): the bin's angle;
@@ -427,6 +459,7 @@ class PrimitiveEnv(gym.Env):
             "objects_total": self._objects_total,
             "objects_in_play": int(np.count_nonzero(self._in_play)),
             "objects_ejected": self._ejected,
+            "recoveries": [dc.asdict(r) for r in self._recoveries],
             "objects_in_workspace": int(np.count_nonzero(self._in_workspace(p_WO, self.obs_workspace))),
             "objects_held": [names[i] for i in self._held()],
             "object_positions": {names[i]: p_WO[i].tolist() for i in np.flatnonzero(self._in_play)},

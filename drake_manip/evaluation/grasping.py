@@ -12,6 +12,7 @@ attempt takes the best candidate away from the failed ones, then the candidates 
 from __future__ import annotations
 
 import dataclasses as dc
+import functools
 import time
 from collections import Counter
 from typing import Callable
@@ -23,9 +24,11 @@ from drake_manip.camera import heightmap
 from drake_manip.evaluation.success import heightmap_changed, object_in_bin, object_lifted
 from drake_manip.grasp import RobotGrasp
 from drake_manip.planning import FINGERTIP_BELOW_TCP, PLACE_FINGERTIP_HEIGHT, pick_tcp_height
-from drake_manip.primitives import run_primitive
+from drake_manip.recovery import SimulationFailed, recoverable, run_recoverable
+from drake_manip.snapshot import Recovery, Snapshot
 
 Policy = Callable[[object, object], list[RobotGrasp]]  # candidates, best first
+SIMULATION_FAILED = "simulation failed"  # the outcome of an attempt whose simulation failed on its retry too
 BASKET_RIM_CLEARANCE = 0.02  # m: the held object's lowest possible point above the rim at release
 # Ten objects pile above the basket's 12 cm rim: one resting on the pile inside the basket's
 # footprint, up to this far above the rim, is in the basket.
@@ -46,6 +49,7 @@ class Attempt:
     object: str | None
     times: dict
     outcome: str = ""  # where the lifted object ended: in basket, dropped on table, dropped off table, or not lifted
+    recoveries: list = dc.field(default_factory=list)  # drake_manip.snapshot.Recovery as dicts, one per failed simulation
 
     def tried(self) -> list[RobotGrasp]:
         """The grasp this attempt executed, as a list (empty when there was none)."""
@@ -177,11 +181,16 @@ def _release_height(station, grasp: RobotGrasp) -> float:
 def attempt_pick_and_place(station, simulator, policy: Policy, policy_name: str, run: int,
                            index: int, failed: list[RobotGrasp] = ()) -> Attempt:
     """Observe, detect, pick, and (if something is held) place it in the basket, then go home.
-    `failed`: grasps that failed where the scene has not changed since, not to be repeated (`untried`)."""
+    `failed`: grasps that failed where the scene has not changed since, not to be repeated (`untried`).
+    Each primitive is `recoverable`; one whose retry fails too sets the scene back to before the
+    attempt, which is recorded as a simulation failure (its recoveries say why)."""
     basket = station.scenario.workspace.basket
     if basket is None:
         raise ValueError(f"scenario {station.scenario.name!r} has no workspace.basket to place into")
     context = simulator.get_mutable_context()
+    start = Snapshot(station, simulator)
+    recoveries: list[Recovery] = []
+    step = functools.partial(run_recoverable, station, simulator, recoveries=recoveries)
     p_before = _positions(station, context)
     times = {}
     t0 = time.perf_counter()
@@ -192,34 +201,45 @@ def attempt_pick_and_place(station, simulator, policy: Policy, policy_name: str,
         return Attempt(run, index, policy_name, {}, f"no grasp: {e}", False, False, None, times)
     times["detect"] = time.perf_counter() - t0
     t0 = time.perf_counter()
-    for grasp in untried(candidates, list(failed)):  # the next one only when the arm cannot reach this one
-        pick = run_primitive(station, simulator, "pick", grasp.p_RG, grasp.yaw).result
-        if pick.status != "infeasible":
-            break
-    times["pick"] = time.perf_counter() - t0
-    record = {"p_W": [round(float(v), 4) for v in grasp.p_RG], "yaw": round(float(grasp.yaw), 4),
-              "width": round(float(grasp.width), 4), "quality": round(float(grasp.quality), 4)}
-    p_lifted = _positions(station, context)
-    if pick.grasped:
+    record = {}
+    try:
+        for grasp in untried(candidates, list(failed)):  # the next one only when the arm cannot reach this one
+            record = {"p_W": [round(float(v), 4) for v in grasp.p_RG], "yaw": round(float(grasp.yaw), 4),
+                      "width": round(float(grasp.width), 4), "quality": round(float(grasp.quality), 4)}
+            pick = step("pick", grasp.p_RG, grasp.yaw).result
+            if pick.status != "infeasible":
+                break
+        times["pick"] = time.perf_counter() - t0
+        p_lifted = _positions(station, context)
+        if pick.grasped:
+            t0 = time.perf_counter()
+            step("place", (*basket.center_xy, _release_height(station, grasp)), 0.0)
+            times["place"] = time.perf_counter() - t0
         t0 = time.perf_counter()
-        run_primitive(station, simulator, "place", (*basket.center_xy, _release_height(station, grasp)), 0.0)
-        times["place"] = time.perf_counter() - t0
-    t0 = time.perf_counter()
-    run_primitive(station, simulator, "home")
-    simulator.AdvanceTo(context.get_time() + 0.3)  # let a dropped object come to rest
-    times["home"] = time.perf_counter() - t0
+        step("home")
+        recoverable(station, simulator, "settle", lambda: station.advance(simulator, context.get_time() + 0.3),
+                    recoveries)  # let a dropped object come to rest
+        times["home"] = time.perf_counter() - t0
+    except SimulationFailed as error:
+        start.restore()
+        return Attempt(run, index, policy_name, record, f"{SIMULATION_FAILED}: {error}", False, False, None,
+                       times, SIMULATION_FAILED, recovery_records(recoveries))
     p_after = _positions(station, context)
     placed = sorted(_in_basket(station, p_after) - _in_basket(station, p_before))
     return Attempt(run, index, policy_name, record, pick.status, bool(pick.grasped), bool(placed),
-                   placed[0] if placed else None, times, _outcome(station, p_before, p_lifted, p_after))
+                   placed[0] if placed else None, times, _outcome(station, p_before, p_lifted, p_after),
+                   recovery_records(recoveries))
 
 
-SIMULATION_FAILED = "simulation failed"
+def recovery_records(recoveries: list[Recovery]) -> list[dict]:
+    """The recoveries as results files keep them."""
+    return [dc.asdict(r) for r in recoveries]
+
 
 
 def simulation_failure(run: int, index: int, policy: str, error: Exception) -> Attempt:
-    """The record of an attempt whose simulation raised (it ends its run): kept in the results,
-    with Drake's message, but not counted as an attempt of the policy."""
+    """The record of an attempt whose simulation could not go on (its worker died, or spawning
+    failed): kept in the results, with the message, but not counted as an attempt of the policy."""
     return Attempt(run, index, policy, {}, f"{SIMULATION_FAILED}: {error}", False, False, None, {}, SIMULATION_FAILED)
 
 
@@ -232,9 +252,12 @@ def summarize(attempts: list[Attempt]) -> dict:
         mine = [a for a in attempts if a.policy == policy and a.outcome != SIMULATION_FAILED]
         successes = sum(a.success for a in mine)
         walls = [sum(a.times.values()) for a in mine]
+        recoveries = [r for a in attempts if a.policy == policy for r in a.recoveries]
         out[policy] = {"attempts": len(mine), "successes": successes,
                        "pick_success_rate": successes / len(mine) if mine else 0.0,
                        "outcomes": dict(sorted(Counter(a.outcome for a in mine).items())),
                        "wall_s_per_attempt_median": float(np.median(walls)) if walls else 0.0,
-                       "simulation_failures": failed_sims}
+                       "simulation_failures": failed_sims,
+                       "recoveries": len(recoveries),
+                       "recovered": sum(r["recovered"] for r in recoveries)}
     return out

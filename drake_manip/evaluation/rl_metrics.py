@@ -40,14 +40,17 @@ class EpisodeLog:
     done_reason: str = ""
     error: str = ""
     ejected: int = 0
+    recoveries: list[dict] = field(default_factory=list)  # the env's (drake_manip.recovery), spawn included
 
-    def record(self, primitive: str, success: bool, done_reason: str = "", ejected: int = 0) -> None:
-        """Append one step (and the episode's end reason, when the step ended it; `ejected` is the
-        env's count of ejected objects so far)."""
+    def record(self, primitive: str, success: bool, done_reason: str = "", ejected: int = 0,
+               recoveries: list[dict] = ()) -> None:
+        """Append one step (and the episode's end reason, when the step ended it; `ejected` and
+        `recoveries` are the env's ejected-object count and failed simulations so far)."""
         self.primitives.append(primitive)
         self.successes.append(bool(success))
         self.done_reason = done_reason
         self.ejected = int(ejected)
+        self.recoveries = list(recoveries)
 
     @property
     def actions(self) -> int:
@@ -73,12 +76,14 @@ class EpisodeLog:
     def to_dict(self) -> dict:
         return {"ideal_actions": self.ideal_actions, "primitives": list(self.primitives),
                 "successes": list(self.successes), "done_reason": self.done_reason,
-                "ejected": self.ejected, **({"error": self.error} if self.error else {})}
+                "ejected": self.ejected, "recoveries": list(self.recoveries),
+                **({"error": self.error} if self.error else {})}
 
     @classmethod
     def from_dict(cls, d: dict) -> EpisodeLog:
         return cls(int(d["ideal_actions"]), list(d["primitives"]), [bool(s) for s in d["successes"]],
-                   str(d["done_reason"]), str(d.get("error", "")), int(d.get("ejected", 0)))
+                   str(d["done_reason"]), str(d.get("error", "")), int(d.get("ejected", 0)),
+                   list(d.get("recoveries", [])))
 
 
 def ideal_actions(task: str, *, objects: int = 0, goal_height: int = 0, transfers: int = 1) -> int:
@@ -119,6 +124,8 @@ def summarize(runs: list[EpisodeLog]) -> dict:
             "action_efficiency": action_efficiency(runs),
             "actions": sum(r.actions for r in runs), "picks": sum(r.picks for r in runs),
             "simulation_failures": sum(r.done_reason == SIMULATION_FAILED for r in runs),
+            "recoveries": sum(len(r.recoveries) for r in runs),
+            "recovered": sum(x["recovered"] for r in runs for x in r.recoveries),
             "objects_ejected": sum(r.ejected for r in runs)}
 
 

@@ -40,6 +40,7 @@ class EvalSettings:
     avoid_repeats: bool = False
     candidate_inset: float | None = None
     align_picks: bool | None = None
+    perturb: float = 0.0  # drop poses moved by up to this much (m, rad): PrimitiveEnv's `perturb`
 
 
 def run_test(settings: EvalSettings, key: tuple[int | None, int]) -> EpisodeLog:
@@ -48,7 +49,8 @@ def run_test(settings: EvalSettings, key: tuple[int | None, int]) -> EpisodeLog:
     torch.set_num_threads(settings.threads)  # in every process alike: the greedy argmax must not depend on it
     env = make_env(settings.task, num_objects=settings.num_objects, object_set=settings.object_set, case=case or 1,
                    goal_height=settings.goal_height, max_actions=settings.max_actions, object_seed=settings.seed,
-                   candidate_inset=settings.candidate_inset, align_picks=settings.align_picks)
+                   candidate_inset=settings.candidate_inset, align_picks=settings.align_picks,
+                   perturb=settings.perturb)
     try:
         reward = training_reward(settings.weights)
         agent = Agent(load_romannet(settings.weights, settings.device), settings.device, spread=reward_spread(reward))

@@ -157,13 +157,14 @@ def stored_config(config: Mapping[str, object]) -> TrainConfig:
 
 def make_env(task: str, *, num_objects: int = 10, object_set: str | None = None, case: int = 1,
              goal_height: int = 4, max_actions: int | None = None, object_seed: int = 0,
-             candidate_inset: float | None = None, align_picks: bool | None = None) -> PrimitiveEnv:
+             candidate_inset: float | None = None, align_picks: bool | None = None,
+             perturb: float = 0.0) -> PrimitiveEnv:
     """The env of a task (see :data:`TASKS`) with the given size settings; `candidate_inset` None
     keeps the env's (see :attr:`PrimitiveEnv.candidate_inset`); `align_picks` is stacking's
     (:attr:`BlockStacking.align_picks`; None keeps the env's)."""
     if align_picks and task != "stacking":
         raise ValueError(f"align_picks is a stacking setting, not one of task {task!r}")
-    common = {"max_actions": max_actions, "candidate_inset": candidate_inset}
+    common = {"max_actions": max_actions, "candidate_inset": candidate_inset, "perturb": perturb}
     objects = {} if object_set is None else {"object_set": object_set}
     if task == "clutter":
         return ClutterRemoval(num_objects, object_seed=object_seed, **common, **objects)
@@ -316,7 +317,7 @@ def run_greedy_episode(env: PrimitiveEnv, agent: Agent, task: str, seed: int, *,
             unchanged_failure = not (next_info["success"] or next_info["heightmap_changed"])
             failed = failed + [(PRIMITIVES.index(action.primitive), action.row, action.col)] if unchanged_failure else []
         prev_q, obs, info = next_prev_q(agent, action), next_obs, next_info
-        log.record(info["primitive"], info["success"], info["done_reason"], info["objects_ejected"])
+        log.record(info["primitive"], info["success"], info["done_reason"], info["objects_ejected"], info["recoveries"])
         done = terminated or truncated
     return log
 
@@ -413,7 +414,8 @@ class Actor:
         reward = step_reward(self.config.reward, info, self._progress)
         candidates = env_candidates(self.env, next_obs, info) if self.config.bootstrap == "candidates" else None
         transition = step_transition(self.agent, obs, prev_q, action, info, reward, next_obs, terminated, candidates)
-        self._episode.record(info["primitive"], info["success"], info["done_reason"], info["objects_ejected"])
+        self._episode.record(info["primitive"], info["success"], info["done_reason"], info["objects_ejected"],
+                             info["recoveries"])
         finished = self._episode if terminated or truncated else None
         if finished is not None:
             self.abandon()

@@ -13,9 +13,10 @@ from pathlib import Path
 import numpy as np
 
 from drake_manip.evaluation.grasping import (
-    POLICIES, Attempt, attempt_pick_and_place, objects_on_table, observed_heightmap, simulation_failure, still_failing,
-    summarize,
+    POLICIES, Attempt, attempt_pick_and_place, objects_on_table, observed_heightmap, simulation_failure,
+    recovery_records, still_failing, summarize,
 )
+from drake_manip.objects import perturbation_rng
 from drake_manip.live_results import read_resumable, sha256, write_json
 from drake_manip.parallel import add_arguments, check_backend, run_episodes
 from drake_manip.scenario import load_scenario
@@ -42,6 +43,9 @@ def parser(description: str, *, objects: int, runs: int) -> argparse.ArgumentPar
     p.add_argument("--calibration", type=Path, default=None,
                    help="camera pose fitted by scenarios.calibration (default: the true pose)")
     p.add_argument("--max-failures", type=int, default=10, help="failed attempts in a row that end a run")
+    p.add_argument("--perturb", type=float, default=0.0, metavar="EPS",
+                   help="move every drop pose by up to EPS (m and rad, seeded by the run's seed): the same "
+                        "scenes with other contact histories, to show that results do not hinge on the last bit")
     p.add_argument("--out", type=Path, default=None, help="output folder")
     p.add_argument("--resume", action="store_true",
                    help="keep the runs already in OUT/results.json (same settings, any --runs) and run the rest")
@@ -68,6 +72,7 @@ class RunSettings:
     X_WC: object | None  # calibrated camera pose (RigidTransform); None keeps the true pose
     images: Path | None  # folder for annotated frames; None saves none
     average_half_turn: bool = DEFAULT_AVERAGE_HALF_TURN  # GraspDetector's option: maps averaged with the input turned 180°
+    perturb: float = 0.0  # m and rad: drop poses moved by up to this much (`Station.spawn_objects`)
 
 
 def run_one(settings: RunSettings, key: tuple[str, int], meshcat=None, record_to: Path | None = None
@@ -87,15 +92,18 @@ def run_one(settings: RunSettings, key: tuple[str, int], meshcat=None, record_to
     simulator = station.create_simulator()
     if record_to is not None:
         meshcat.StartRecording()
-    station.spawn_objects(simulator, np.random.default_rng(seed))
+    spawn_recoveries = []
+    try:
+        station.spawn_objects(simulator, np.random.default_rng(seed), perturb=settings.perturb,
+                              perturb_rng=perturbation_rng(seed), recoveries=spawn_recoveries)
+    except RuntimeError as error:  # every drop of the scene failed to simulate: the run has nothing to try
+        return [dc.replace(simulation_failure(run, 0, policy, error), recoveries=recovery_records(spawn_recoveries))]
     attempts, failures, failed = [], 0, []  # failed: (grasp, heightmap after it) where nothing changed since
     while objects_on_table(station, simulator.get_context()) and failures < settings.max_failures:
-        try:
-            attempt = attempt_pick_and_place(station, simulator, POLICIES[policy], policy, run, len(attempts),
-                                             [g for g, _ in failed])
-        except RuntimeError as error:  # the simulation failed (e.g. a non-finite contact solve): the run ends
-            attempts.append(simulation_failure(run, len(attempts), policy, error))
-            break
+        attempt = attempt_pick_and_place(station, simulator, POLICIES[policy], policy, run, len(attempts),
+                                         [g for g, _ in failed])
+        if not attempts and spawn_recoveries:
+            attempt = dc.replace(attempt, recoveries=recovery_records(spawn_recoveries) + attempt.recoveries)
         attempts.append(attempt)
         if settings.images is not None:
             _save_frame(station, simulator.get_context(), attempt, settings.images)
@@ -171,7 +179,7 @@ def _settings(args, objects_per_run: int, clutter: bool, out: Path) -> RunSettin
         X_WC = load_calibrated_pose(args.calibration)
     return RunSettings(arm=args.arm, object_set=args.object_set, objects=objects_per_run, clutter=clutter,
                        base_seed=args.seed, max_failures=args.max_failures, weights=args.weights.resolve(),
-                       average_half_turn=args.average_half_turn,
+                       average_half_turn=args.average_half_turn, perturb=args.perturb,
                        X_WC=X_WC, images=out.resolve() if args.save_images else None)
 
 
@@ -183,7 +191,7 @@ def outcomes(results: dict) -> list[dict]:
 
 #: Settings a results.json must share with this invocation for its runs to be resumed.
 RESUME_KEYS = ("protocol", "objects_per_run", "seed", "arm", "object_set", "max_failures", "weights",
-               "weights_sha256", "average_half_turn", "calibration")
+               "weights_sha256", "average_half_turn", "calibration", "perturb")
 
 
 def resumable_runs(path: Path, header: dict, keys: list[tuple[str, int]]) -> dict[tuple[str, int], list[Attempt]]:
@@ -221,7 +229,7 @@ def run_protocol(args, *, name: str, objects_per_run: int, clutter: bool) -> dic
               "weights_sha256": sha256(args.weights) if "grconvnet" in policies else None,
               "average_half_turn": args.average_half_turn if "grconvnet" in policies else None,
               "calibration": str(args.calibration) if args.calibration is not None else None,
-              "workers": args.workers, "ray_address": args.ray_address}
+              "perturb": args.perturb, "workers": args.workers, "ray_address": args.ray_address}
     started, finished = time.perf_counter(), {}
     if args.resume and (out / "results.json").exists():
         finished.update(resumable_runs(out / "results.json", header, keys))
@@ -256,7 +264,9 @@ def run_protocol(args, *, name: str, objects_per_run: int, clutter: bool) -> dic
               f"{s['wall_s_per_attempt_median']:>11.2f}")
     for policy, s in final["summary"].items():
         print(f"{policy} outcomes: " + ", ".join(f"{k} {n}" for k, n in s["outcomes"].items())
-              + (f"; {s['simulation_failures']} runs ended by a failed simulation (not counted as attempts)"
-                 if s["simulation_failures"] else ""))
+              + (f"; {s['simulation_failures']} attempts lost to a failed simulation (not counted)"
+                 if s["simulation_failures"] else "")
+              + (f"; {s['recoveries']} failed simulations, {s['recovered']} recovered by a safe retry"
+                 if s["recoveries"] else ""))
     print(f"results written to {out / 'results.json'}")
     return final

@@ -54,6 +54,16 @@ class _Execution:
     ee_measured: float = 0.0  # the gripper width when the current phase started (its ee_ramp's origin)
     off_path: tuple[str, ...] = ()  # the phases the arm ended away from their path, said in the result
 
+    def __post_init__(self):
+        if self.q_hold is not None:
+            self.q_hold.flags.writeable = False
+
+    def __deepcopy__(self, memo) -> "_Execution":
+        """Itself: an execution is never changed in place (updates make a new one), and Drake clones
+        abstract state at every plant step, where a deep copy of the phases' trajectories cost
+        about a fifth of the simulation's wall time."""
+        return self
+
 
 class PrimitivePlanner(LeafSystem):
     """Plans each new request (by `id`) from the measured arm state and plays its phases.
@@ -83,6 +93,11 @@ class PrimitivePlanner(LeafSystem):
         self.DeclareVectorOutputPort("busy", 1, self._calc_busy, {self.abstract_state_ticket(self._exec)})
         self.DeclareAbstractOutputPort("primitive_result", lambda: AbstractValue.Make(PrimitiveResult()),
                                        self._calc_result, {self.abstract_state_ticket(self._exec)})
+
+    @property
+    def motion_planner(self) -> MotionPlanner:
+        """The planner of the primitives' paths (its `speed_scale` applies to the next request)."""
+        return self._planner
 
     def _state(self, context) -> _Execution:
         return context.get_abstract_state(self._exec).get_value()

@@ -47,23 +47,32 @@ def test_live_view_with_workers_and_ray_without_ray_fail_clearly(tmp_path, monke
         clutter.main([*SHORT, "--ray-address", "auto", "--out", str(tmp_path)])
 
 
-def test_a_failed_simulation_ends_its_run_and_is_recorded_not_counted(tmp_path, monkeypatch):
-    from drake_manip.scenarios import _protocol_cli
+def test_failed_simulations_are_undone_recorded_and_the_run_goes_on(tmp_path, monkeypatch):
+    from drake_manip import recovery
 
-    real = _protocol_cli.attempt_pick_and_place
+    real, picks = recovery.run_primitive, []
 
-    def blow_up_on_the_second(station, simulator, policy, name, run, index, failed):
-        if index == 1:
-            raise RuntimeError("SceneGraph encountered a non-finite value (test)")
-        return real(station, simulator, policy, name, run, index, failed)
+    def faulty(station, simulator, primitive, *args, **kwargs):
+        """The second pick and its safe retry fail (not recovered); the fourth pick fails once (recovered)."""
+        if primitive == "pick":
+            picks.append(len(picks) + 1)
+            if picks[-1] in (2, 3, 5):
+                raise RuntimeError(f"SceneGraph encountered a non-finite value (test, pick call {picks[-1]})")
+        return real(station, simulator, primitive, *args, **kwargs)
 
-    monkeypatch.setattr(_protocol_cli, "attempt_pick_and_place", blow_up_on_the_second)
-    results = clutter.main([*SHORT, "--out", str(tmp_path)])
+    monkeypatch.setattr(recovery, "run_primitive", faulty)
+    results = clutter.main([*SHORT, "--perturb", "1e-6", "--out", str(tmp_path)])
+    assert results["perturb"] == 1e-6 and results["complete"]
     attempts = results["attempts"]
-    assert len(attempts) == 2 and attempts[1]["outcome"] == "simulation failed"
-    assert "non-finite value (test)" in attempts[1]["pick_status"]
+    failed = [a for a in attempts if a["outcome"] == "simulation failed"]
+    assert len(failed) == 1 and "pick call 3" in failed[0]["pick_status"]
+    assert [r["recovered"] for r in failed[0]["recoveries"]] == [False]
+    recovered = [r for a in attempts for r in a["recoveries"] if r["recovered"]]
+    assert len(recovered) == 1 and "pick call 5" in recovered[0]["error"]
+    assert attempts.index(failed[0]) < len(attempts) - 1  # the run went on from the state before it
     summary = results["summary"]["baseline"]
-    assert summary["attempts"] == 1 and summary["simulation_failures"] == 1
+    assert summary["attempts"] == len(attempts) - 1 and summary["simulation_failures"] == 1
+    assert summary["recoveries"] == 2 and summary["recovered"] == 1
 
 
 def test_resume_keeps_the_finished_runs_and_runs_only_the_new_ones(sequential, tmp_path, monkeypatch):
