@@ -201,6 +201,12 @@ _SPECS: dict[str, _ArmSpec] = {
 }
 
 
+def joint_count(name: str, side: str = "right") -> int:
+    """How many joints of arm `name` are controlled (the length of its configurations), without
+    loading its model."""
+    return len(_SPECS[name].layout(side).joint_names)
+
+
 def cache_dir() -> Path:
     """Cache of converted meshes and URDFs (the project cache's "robots" folder)."""
     return project_cache_dir("robots")

@@ -10,6 +10,7 @@ malformed file fails with an error naming the file, the field and what was expec
 
 import dataclasses as dc
 import math
+import re
 import typing
 from pathlib import Path
 
@@ -105,6 +106,11 @@ class BinConfig:
     wall: float = 0.01
 
 
+#: Table area one object takes lying beside the others (a 5 cm square, a toy block's or cube's
+#: footprint): what bounds how many objects a workspace holds.
+OBJECT_FOOTPRINT_M2 = 0.05**2
+
+
 @dc.dataclass
 class WorkspaceConfig:
     """Table (top surface at z = table_height), the square workspace, bins and a placement basket."""
@@ -121,6 +127,12 @@ class WorkspaceConfig:
         """The table top's xy extent: (x_min, y_min), (x_max, y_max)."""
         return ([c - d / 2 for c, d in zip(self.table_center_xy, self.table_size)],
                 [c + d / 2 for c, d in zip(self.table_center_xy, self.table_size)])
+
+    def capacity(self) -> int:
+        """How many objects fit side by side within the workspace bounds (OBJECT_FOOTPRINT_M2 each):
+        more could only pile up, and a cell asked for more spends minutes dropping them."""
+        area = math.prod(hi - lo for lo, hi in zip(self.bounds_min, self.bounds_max))
+        return math.floor(area / OBJECT_FOOTPRINT_M2 + 1e-9)  # 0.4 m square: 64, not 63.99...
 
 
 @dc.dataclass
@@ -221,10 +233,31 @@ def with_plant_settings(scenario: Scenario, items) -> Scenario:
     return scenario
 
 
+class _StrictLoader(yaml.SafeLoader):
+    """PyYAML's safe loader, refusing a mapping that gives a key twice (PyYAML and Drake keep the
+    last silently), and reading exponents without a dot or sign (11e-2, 1e5) as floats, as YAML 1.2
+    and Drake's own loader do (PyYAML's YAML 1.1 rules read them as strings)."""
+
+    def construct_mapping(self, node, deep=False):
+        seen = {}
+        for key_node, _ in node.value:
+            key = self.construct_object(key_node, deep=deep)
+            if isinstance(key, typing.Hashable) and key in seen:
+                raise yaml.constructor.ConstructorError(
+                    None, None, f"key {key!r} is given twice (first on line {seen[key] + 1})", key_node.start_mark)
+            seen[key] = key_node.start_mark.line
+        return super().construct_mapping(node, deep)
+
+
+_StrictLoader.add_implicit_resolver(  # tried after PyYAML's own float and int patterns
+    "tag:yaml.org,2002:float", re.compile(r"^[-+]?(?:[0-9][0-9_]*(?:\.[0-9_]*)?|\.[0-9_]+)[eE][-+]?[0-9]+$"),
+    list("-+0123456789."))
+
+
 def parse_scenario(text: str, source: str = "<string>") -> Scenario:
     """Parse YAML text into a validated Scenario; errors name `source` and the field."""
     try:
-        data = yaml.safe_load(text)
+        data = yaml.load(text, Loader=_StrictLoader)
     except yaml.YAMLError as e:
         raise ScenarioError(f"{source}: not valid YAML: {e}") from None
     if data is None:
@@ -293,15 +326,35 @@ def _require(condition: bool, source: str, field: str, expected: str, got) -> No
 def _require_len(values, n: int, source: str, field: str) -> None:
     if values is not None:
         _require(len(values) == n, source, field, f"{n} numbers", values)
-        _require(all(math.isfinite(v) for v in values), source, field, "finite numbers", values)
+
+
+def _require_finite(config, source: str, path: str = "") -> None:
+    """Every float field of a (nested) config, lists included, is finite: NaN and inf would reach
+    Drake, which fails far from the field (non-finite poses, "Error reading element <size>")."""
+    for f in dc.fields(config):
+        value, field = getattr(config, f.name), f"{path}{f.name}"
+        items = list(enumerate(value)) if isinstance(value, list) else [(None, value)]
+        for i, item in items:
+            where = field if i is None else f"{field}[{i}]"
+            if dc.is_dataclass(item):
+                _require_finite(item, source, where + ".")
+            elif isinstance(item, float):
+                _require(math.isfinite(item), source, where, "a finite number", item)
 
 
 def validate(s: Scenario, source: str = "<scenario>") -> None:
-    """Check values (not just types): choices, vector lengths, positive sizes."""
+    """Check values (not just types): finite numbers, choices, vector lengths, positive sizes."""
+    _require_finite(s, source)
     _require(s.arm.model in ARMS, source, "arm.model", f"one of {ARMS}", s.arm.model)
     _require(s.arm.side in ("left", "right"), source, "arm.side", "'left' or 'right'", s.arm.side)
     _require_len(s.arm.base_xyz, 3, source, "arm.base_xyz")
     _require_len(s.arm.base_rpy_deg, 3, source, "arm.base_rpy_deg")
+    if s.arm.initial_q is not None:
+        from drake_manip.robots import joint_count
+
+        joints = joint_count(s.arm.model, s.arm.side)
+        _require(len(s.arm.initial_q) == joints, source, "arm.initial_q",
+                 f"{joints} joint angles (one per joint of the {s.arm.model} arm)", s.arm.initial_q)
     ee = s.end_effector
     _require(ee.type in END_EFFECTORS, source, "end_effector.type", f"one of {END_EFFECTORS}", ee.type)
     for name in ("stroke", "finger_length", "finger_width", "finger_thickness", "max_force", "pick_depth",
@@ -330,6 +383,8 @@ def validate(s: Scenario, source: str = "<scenario>") -> None:
              f"one of {DEPTH_NOISE_MODELS}", cam.depth_noise)
     ws = s.workspace
     _require_len(ws.table_size, 2, source, "workspace.table_size")
+    _require(all(v > 0 for v in ws.table_size), source, "workspace.table_size", "positive sizes (x, y) in m",
+             ws.table_size)
     _require_len(ws.table_center_xy, 2, source, "workspace.table_center_xy")
     _require_len(ws.bounds_min, 2, source, "workspace.bounds_min")
     _require_len(ws.bounds_max, 2, source, "workspace.bounds_max")

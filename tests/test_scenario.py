@@ -48,6 +48,15 @@ def test_preset_values_follow_the_dissertation_setups():
          ["end_effector.coupled_fingers", "tamsi", "SAP"]),
         ("arm: [ur5e]", ["arm", "mapping"]),
         ("camera: {depth_range: [2.0, 1.0]}", ["camera.depth_range", "near < far"]),
+        # values Drake would otherwise fail on far from the field
+        ("end_effector: {stroke: .inf}", ["end_effector.stroke", "finite", "inf"]),
+        ("workspace: {table_height: .nan}", ["workspace.table_height", "finite", "nan"]),
+        ("workspace: {table_size: [-1.0, 1.6]}", ["workspace.table_size", "positive sizes"]),
+        ("arm: {initial_q: [0.0, -1.5, 1.9, -1.8]}", ["arm.initial_q", "6 joint angles", "ur5e"]),
+        ("arm: {model: baxter, initial_q: [0, 0, 0, 0, 0, 0]}", ["arm.initial_q", "7 joint angles", "baxter"]),
+        ("arm: {initial_q: [0.0, -1.5, .nan, -1.8, -1.6, 1.3]}", ["arm.initial_q[2]", "finite", "nan"]),
+        ("workspace: {bins: [{inner_size: [0.3, .inf, 0.1]}]}", ["workspace.bins[0].inner_size[1]", "finite"]),
+        ("end_effector:\n  stroke: 0.1\n  finger_length: 0.05\n  stroke: 0.2", ["stroke", "given twice", "line 2"]),
     ],
 )
 def test_malformed_scenarios_name_file_field_and_expectation(text, fragments):
@@ -57,6 +66,24 @@ def test_malformed_scenarios_name_file_field_and_expectation(text, fragments):
     assert "bad.yaml" in message
     for fragment in fragments:
         assert fragment in message
+
+
+def test_exponents_without_a_dot_read_as_numbers_as_drake_reads_them():
+    s = parse_scenario("end_effector: {stroke: 11e-2}\ncamera: {fx: 6e2, fy: 6.186E+2}")
+    assert (s.end_effector.stroke, s.camera.fx, s.camera.fy) == (pytest.approx(0.11), 600.0, pytest.approx(618.6))
+    with pytest.raises(ScenarioError, match="objects.count.*expected int"):  # still no float for an int field
+        parse_scenario("objects: {count: 1e1}")
+
+
+def test_workspace_capacity_counts_objects_side_by_side():
+    assert load_scenario("grasping_cell").workspace.capacity() == 64  # 0.4 m square, 5 cm per object
+    assert load_scenario("rl_cell").workspace.capacity() == 80  # 0.448 m square
+
+
+def test_programmatic_scenarios_are_checked_for_finite_values_too():
+    cell = load_scenario("grasping_cell")
+    with pytest.raises(ScenarioError, match="plant.time_step.*finite"):
+        with_plant_settings(cell, ["time_step=nan"])
 
 
 def test_bad_yaml_syntax_and_missing_file(tmp_path):
