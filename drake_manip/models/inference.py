@@ -26,6 +26,12 @@ SIGMA_Q_ANGLE = 2.0
 SIGMA_WIDTH = 1.0
 #: A crop (top, left, size) in original pixels, or None for the largest centred square.
 Crop = tuple[int, int, int] | None
+#: The smallest crop side (pixels) read: a smaller one is blown up over 7× to 224, and a grasp read
+#: from its few pixels (on a 1×1 image, at u = -0.3) means nothing.
+MIN_CROP = 32
+#: Median depth (m) of a crop a tabletop camera can see; outside it the depth is not in metres
+#: (millimetres read as metres put the table at 650 m, and the network still finds "grasps").
+DEPTH_RANGE_M = (0.1, 3.0)
 
 
 def inpaint_depth(depth: np.ndarray, max_invalid_fraction: float = 0.5) -> np.ndarray:
@@ -47,6 +53,15 @@ def inpaint_depth(depth: np.ndarray, max_invalid_fraction: float = 0.5) -> np.nd
     depth = depth.astype(np.float32)  # a copy: the caller's image is left untouched
     depth[invalid] = 0.0
     return cv2.inpaint(depth, invalid.astype(np.uint8), 3, cv2.INPAINT_NS)
+
+
+def check_depth_in_metres(depth: np.ndarray) -> None:
+    """ValueError unless the median of the valid (finite, positive) pixels is in DEPTH_RANGE_M."""
+    valid = depth[np.isfinite(depth) & (depth > 0)]
+    if valid.size and not DEPTH_RANGE_M[0] <= (median := float(np.median(valid))) <= DEPTH_RANGE_M[1]:
+        unit = " (millimetres? divide by 1000)" if median > 100 else ""
+        raise ValueError(f"depth must be in metres: the crop's median depth is {median:.4g}, a tabletop camera "
+                         f"sees {DEPTH_RANGE_M[0]}-{DEPTH_RANGE_M[1]} m{unit}")
 
 
 def normalise_depth(depth: np.ndarray) -> np.ndarray:
@@ -247,11 +262,15 @@ class GraspDetector:
         height, width = shape
         if crop is None:
             size = min(height, width)
+            if size < MIN_CROP:
+                raise ValueError(f"the image is {height}×{width}: grasps are read from at least "
+                                 f"{MIN_CROP}×{MIN_CROP} pixels")
             return CropWindow((height - size) // 2, (width - size) // 2, size)
         top, left, size = (int(x) for x in crop)
-        if size < 1 or top < 0 or left < 0 or top + size > height or left + size > width:
+        if size < MIN_CROP or top < 0 or left < 0 or top + size > height or left + size > width:
             raise ValueError(
                 f"crop (top={top}, left={left}, size={size}) does not fit in the {height}×{width} image"
+                + (f" (its size must be at least {MIN_CROP})" if size < MIN_CROP else "")
             )
         return CropWindow(top, left, size)
 
@@ -262,6 +281,8 @@ class GraspDetector:
         uses_rgb, uses_depth = _channels(in_channels)
         rows = slice(window.top, window.top + window.size)
         cols = slice(window.left, window.left + window.size)
+        if uses_depth:
+            check_depth_in_metres(depth[rows, cols])
         depth_crop = inpaint_depth(depth[rows, cols], self.max_invalid_fraction) if uses_depth else None
         x = encode_input(
             _resize(rgb[rows, cols], INPUT_SIZE) if uses_rgb else None,
@@ -272,7 +293,8 @@ class GraspDetector:
 
     def preprocess(self, rgb: np.ndarray | None, depth: np.ndarray | None, crop: Crop = None) -> torch.Tensor:
         """Network input (1×C×224×224 on the detector's device) for an RGB H×W×3 uint8 image and
-        a depth H×W float image in metres; ``crop`` is (top, left, size) in pixels."""
+        a depth H×W float image in metres (checked: :data:`DEPTH_RANGE_M`); ``crop`` is (top, left,
+        size) in pixels, at least :data:`MIN_CROP` of them."""
         return self._prepare(rgb, depth, crop)[0]
 
     def predict(self, rgb: np.ndarray | None, depth: np.ndarray | None, crop: Crop = None) -> GraspPrediction:

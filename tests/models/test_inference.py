@@ -154,6 +154,19 @@ def test_bad_inputs_raise_clear_errors(detector):
         detector.preprocess(None, depth)
 
 
+def test_depth_not_in_metres_and_images_too_small_to_read_are_refused(detector):
+    rgb, depth, _ = scene()
+    with pytest.raises(ValueError, match=r"in metres: the crop's median depth is 700.*millimetres\? divide by 1000"):
+        detector.best_grasp(rgb, depth * 1000)  # float millimetres: the table at 700 "m"
+    with pytest.raises(ValueError, match="median depth is 0.0007"):
+        detector.best_grasp(rgb, depth / 1000)
+    for side in (1, 0):
+        with pytest.raises(ValueError, match=f"the image is {side}×{side}: grasps are read from at least 32×32"):
+            detector.best_grasp(rgb[:side, :side], depth[:side, :side])
+    with pytest.raises(ValueError, match="size must be at least 32"):
+        detector.best_grasp(rgb, depth, (0, 0, 8))
+
+
 def test_grasps_are_local_peaks_above_threshold_best_first():
     q = np.zeros((224, 224), np.float32)
     for (r, c), value in {(50, 50): 0.9, (60, 60): 0.5, (150, 100): 0.7, (200, 200): 0.1}.items():
