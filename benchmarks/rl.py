@@ -53,6 +53,8 @@ def measure_env(trainer: Trainer, steps: int, rng: np.random.Generator) -> list[
     t0 = time.perf_counter()
     for _ in range(steps):
         obs, _, terminated, truncated, info = env.step(rng.integers(env.action_space.nvec))
+        if terminated or truncated:
+            obs, info = env.reset(seed=1)
     wall = time.perf_counter() - t0
     rows.append({"measure": "env steps, uniform random actions", "value": steps / wall, "unit": "steps/s",
                  "detail": f"{steps} steps, mean {wall / steps:.2f} s (unreachable ones are skipped)"})

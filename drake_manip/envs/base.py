@@ -41,7 +41,9 @@ for pick and place, the swept band for push) is bare surface. It reports planner
 and counts as a failed attempt, exactly what executing it would have given, minus the motion.
 
 `reset(seed=...)` restores the simulator's initial context (one station per env, never rebuilt)
-and re-spawns the objects from the seeded `np_random`, so equal seeds give equal episodes.
+and re-spawns the objects from the seeded `np_random`, so equal seeds give equal episodes. `step`
+before the first reset, or after the episode ended (terminated or truncated), raises
+`gymnasium.error.ResetNeeded`, as gymnasium's OrderEnforcing wrapper would.
 """
 
 from __future__ import annotations
@@ -189,6 +191,7 @@ class PrimitiveEnv(gym.Env):
         self._initial_context = self.simulator.get_context().Clone()
         self._in_play = np.zeros(len(self._bodies), bool)
         self._obs: tuple[np.ndarray, np.ndarray] | None = None
+        self._done_reason: str | None = None  # None: never reset; "": an episode is running
         self._actions = 0
         self._failures = 0
         self._ejected = 0
@@ -215,11 +218,15 @@ class PrimitiveEnv(gym.Env):
         self._objects_total = int(np.count_nonzero(self._in_play))
         obs = self._observe()
         self._begin_task(self._obs[1])
+        self._done_reason = ""
         info = self._common_info(progress=self._progress(self._obs[1]), done_reason="")
         return obs, info
 
     def step(self, action):
         """Execute one primitive; return the new heightmaps, R, terminated, truncated and info."""
+        if self._done_reason != "":
+            raise gym.error.ResetNeeded("call reset() before step(): " + (
+                "the env was never reset" if self._done_reason is None else f"the episode ended ({self._done_reason})"))
         depth_before = self._obs[1]
         t = self._execute(*self._decode(action))
         self._apply(t)
@@ -253,6 +260,7 @@ class PrimitiveEnv(gym.Env):
             lifted_object=self.station.objects[t.lifted].name if t.lifted is not None else "",
             heightmap_changed=changed, success=bool(success), progress_reversal=bool(reversal))
         truncated = bool(done_reason) and not terminated
+        self._done_reason = done_reason
         return obs, float(self.reward_fn(info)), terminated, truncated, info
 
     def render(self):
@@ -409,10 +417,13 @@ class PrimitiveEnv(gym.Env):
         return not np.any(depth_hm[lo[0]:hi[0], lo[1]:hi[1]][near] > FREE_HEIGHT)
 
     def _decode(self, action) -> tuple[str, int, int, int]:
-        """(primitive name, row, col, angle bin) of an action, checked against the action space."""
+        """(primitive name, row, col, angle bin) of an action, checked against the action space;
+        floats are refused rather than truncated (0.9 would silently become cell 0)."""
         a = np.asarray(action).ravel()
-        if a.shape != (4,) or not np.all((a >= 0) & (a < self.action_space.nvec)):
-            raise ValueError(f"action must be 4 integers below {self.action_space.nvec.tolist()}, got {action!r}")
+        if (a.shape != (4,) or not np.issubdtype(a.dtype, np.integer)
+                or not np.all((a >= 0) & (a < self.action_space.nvec))):
+            raise ValueError(f"action must be 4 integers below {self.action_space.nvec.tolist()}, got {action!r}"
+                             + (f" of dtype {a.dtype}" if not np.issubdtype(a.dtype, np.integer) else ""))
         return PRIMITIVES[int(a[0])], int(a[1]), int(a[2]), int(a[3])
 
     def _common_info(self, *, progress: float, done_reason: str) -> dict:

@@ -8,6 +8,7 @@ os.environ.setdefault("DRAKE_ALLOW_NETWORK", "none")
 
 import numpy as np
 import pytest
+from gymnasium.error import ResetNeeded
 from pydrake.multibody.math import SpatialVelocity
 
 from drake_manip.envs import ClutterRemoval
@@ -86,6 +87,8 @@ def test_ten_failed_attempts_in_a_row_end_the_episode(env):
         assert info["failed_attempts"] == attempt
         assert truncated == (attempt == 10) and not terminated
     assert info["done_reason"] == "failed_attempts"
+    with pytest.raises(ResetNeeded, match=r"the episode ended \(failed_attempts\)"):  # no 11th failure counted
+        env.step([PICK, row, col, 3])
 
 
 def test_a_pick_within_reach_of_an_object_is_executed_not_skipped(env):
@@ -104,6 +107,8 @@ def test_angle_bins_cover_half_a_turn_for_pick_and_a_full_turn_for_push(env):
     assert env.step([PUSH, row, col, quarter])[4]["theta"] == pytest.approx(np.pi / 2)
     with pytest.raises(ValueError, match="action must be"):
         env.step([3, row, col, 0])
+    with pytest.raises(ValueError, match=r"action must be 4 integers.*of dtype float64"):  # not truncated to ints
+        env.step([1.0, row + 0.7, col + 0.9, 3.9])
 
 
 def test_an_object_thrown_faster_than_the_ejection_limit_is_taken_out_of_play(env):
