@@ -3,9 +3,10 @@
 An episode is `fn(seed)`, where the seed (an int, or any hashable, picklable key such as
 `("baseline", 7)`) alone determines its result. Workers build their own Drake diagrams from the
 seed, so nothing but seeds and results crosses a process boundary, and the merged results equal a
-sequential run, seed for seed. A worker that dies has its unfinished seeds re-run; since a result
-comes back only for a whole episode and each seed is re-run only when its try returned nothing,
-every seed is counted exactly once.
+sequential run, seed for seed. A worker that dies has its unfinished seeds re-run (and `rerun` is
+told); since a result comes back only for a whole episode and each seed is re-run only when its try
+returned nothing, every seed is counted exactly once. At most TASKS_PER_WORKER episodes run in any
+one process, so memory stays bounded however many there are.
 
     results = run_episodes(fn, seeds, workers=2)                      # local processes
     results = run_episodes(fn, seeds, ray_address="auto")             # an existing Ray cluster
@@ -22,8 +23,11 @@ from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
 from concurrent.futures.process import BrokenProcessPool
 from typing import Callable, Hashable, Iterable, TypeVar
 
+from drake_manip.cli import positive_int
+
 T = TypeVar("T")
 Progress = Callable[[Hashable, object], None]
+Rerun = Callable[[Hashable, int], None]  # (seed, deaths so far): its worker died, it runs again
 
 CRASH_KEY = "DRAKE_MANIP_TEST_CRASH_KEY"
 CRASH_MARKER = "DRAKE_MANIP_TEST_CRASH_MARKER"
@@ -39,13 +43,13 @@ class WorkerDied(RuntimeError):
 # Each Drake station a process builds keeps about 80 MB after it is dropped (benchmarks/station_memory.py; pydrake
 # 1.51.1: build_station in a loop grows the process by that much per build, gc notwithstanding).
 # Worker processes are therefore replaced after this many episodes, which bounds the growth; and
-# a long sequential run (workers unset) runs in one such recycled worker rather than in-process.
+# a longer sequential run (workers 1 or unset) runs in one such recycled worker rather than in-process.
 TASKS_PER_WORKER = 10
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     """The flags `--workers` and `--ray-address` of every evaluation command, as `run_episodes` reads them."""
-    parser.add_argument("--workers", type=int, default=None,
+    parser.add_argument("--workers", type=positive_int, default=None,
                         help="episodes at once: local processes, or Ray tasks with --ray-address "
                              "(default 1; with --ray-address, the cluster's CPUs)")
     parser.add_argument("--ray-address", default=None,
@@ -63,19 +67,21 @@ def check_backend(workers: int | None, ray_address: str | None) -> None:
 
 def run_episodes(fn: Callable[[Hashable], T], seeds: Iterable[Hashable], workers: int | None = None,
                  ray_address: str | None = None, progress: Progress | None = None,
-                 max_retries: int = 3, lost: Callable[[Hashable, WorkerDied], T] | None = None) -> list[T]:
+                 max_retries: int = 3, lost: Callable[[Hashable, WorkerDied], T] | None = None,
+                 rerun: Rerun | None = None) -> list[T]:
     """`[fn(s) for s in seeds]`, computed `workers` at a time; `progress(seed, result)` is called in
     this process once per seed as each finishes (completion order), the list comes back in seed order.
 
-    Backends: no `ray_address` and `workers` 1: in this process, fn need not be picklable;
-    `workers` unset: the same for up to TASKS_PER_WORKER seeds, else one recycled worker process.
+    Backends: no `ray_address` and `workers` 1 or unset: up to TASKS_PER_WORKER seeds in this
+    process (fn need not be picklable), more in one recycled worker process (fn must be picklable).
     No `ray_address` and `workers` > 1: that many "spawn" processes (Drake and fork do not mix).
     `ray_address`: Ray tasks, "local" starting a private cluster of `workers` CPUs (default all
     of this machine's), anything else passed to `ray.init(address=...)` ("auto", "host:6379");
     `workers` then caps the episodes in flight (default: the cluster's CPUs). A Ray connection already
     made by the caller is used as it is. A seed whose worker dies is re-run up to `max_retries` times,
-    then its result is `lost(seed, WorkerDied(...))` and the other seeds go on (without `lost`,
-    WorkerDied is raised); an exception raised by fn itself is not retried and propagates.
+    each announced by `rerun(seed, deaths)`, then its result is `lost(seed, WorkerDied(...))` and the
+    other seeds go on (without `lost`, WorkerDied is raised); an exception raised by fn itself is not
+    retried and propagates.
     """
     seeds = list(seeds)
     if len(set(seeds)) != len(seeds):
@@ -88,10 +94,11 @@ def run_episodes(fn: Callable[[Hashable], T], seeds: Iterable[Hashable], workers
         if progress is not None:
             progress(seed, result)
 
+    retry = _Retries(max_retries, deliver, lost, rerun)
     if ray_address is not None:
-        _run_ray(fn, seeds, workers, ray_address, max_retries, deliver, lost)
-    elif (workers or 1) > 1 or (workers is None and len(seeds) > TASKS_PER_WORKER):
-        _run_processes(fn, seeds, workers or 1, max_retries, deliver, results, lost)
+        _run_ray(fn, seeds, workers, ray_address, retry, deliver)
+    elif (workers or 1) > 1 or len(seeds) > TASKS_PER_WORKER:
+        _run_processes(fn, seeds, workers or 1, retry, deliver, results)
     else:
         for seed in seeds:
             deliver(seed, fn(seed))
@@ -127,19 +134,34 @@ def _init_process(workers: int) -> None:
         os.environ.setdefault(name, threads)
 
 
-def _give_up(seeds, max_retries: int, deliver, lost) -> None:
-    """Seeds whose worker died on every try: deliver `lost`'s stand-in result, or raise."""
-    error = WorkerDied(f"episode(s) {list(seeds)} lost their worker on each of {max_retries + 1} tries")
-    if lost is None:
-        raise error
-    for seed in seeds:
-        deliver(seed, lost(seed, error))
+class _Retries:
+    """Counts each seed's worker deaths: announces a re-run (`rerun`), or after `max_retries` of
+    them delivers `lost`'s stand-in result (or raises WorkerDied without `lost`)."""
+
+    def __init__(self, max_retries: int, deliver, lost, rerun: Rerun | None):
+        self.max_retries, self.deliver, self.lost, self.rerun = max_retries, deliver, lost, rerun
+        self.deaths: Counter = Counter()
+
+    def died(self, seeds) -> list:
+        """Record that `seeds` lost their worker; return those to run again."""
+        self.deaths.update(seeds)
+        hopeless = [s for s in seeds if self.deaths[s] > self.max_retries]
+        if hopeless:
+            error = WorkerDied(f"episode(s) {hopeless} lost their worker on each of {self.max_retries + 1} tries")
+            if self.lost is None:
+                raise error
+            for seed in hopeless:
+                self.deliver(seed, self.lost(seed, error))
+        again = [s for s in seeds if s not in hopeless]
+        if self.rerun is not None:
+            for seed in again:
+                self.rerun(seed, self.deaths[seed])
+        return again
 
 
-def _run_processes(fn, seeds, workers: int, max_retries: int, deliver, results: dict, lost) -> None:
+def _run_processes(fn, seeds, workers: int, retry: _Retries, deliver, results: dict) -> None:
     """Keep `workers` spawned processes busy; when one dies (BrokenProcessPool takes the whole pool
     down, and with it every episode in flight), start a new pool for the seeds without a result."""
-    deaths: Counter = Counter()
     context = multiprocessing.get_context("spawn")
     while pending := [s for s in seeds if s not in results]:
         broken = []
@@ -158,9 +180,7 @@ def _run_processes(fn, seeds, workers: int, max_retries: int, deliver, results: 
                         broken.append(seed)
         # the pool has shut down, so every future left in flight has finished, one way or the other
         broken += [seed for future, seed in in_flight.items() if not _harvest(future, seed, deliver)]
-        deaths.update(broken)
-        if hopeless := [s for s in broken if deaths[s] > max_retries]:
-            _give_up(hopeless, max_retries, deliver, lost)
+        retry.died(broken)
 
 
 def _harvest(future, seed, deliver) -> bool:
@@ -199,11 +219,11 @@ def ray_session(address: str, cpus: int | None = None):
             ray.shutdown()
 
 
-def _run_ray(fn, seeds, workers: int | None, address: str, max_retries: int, deliver, lost) -> None:
-    """Submit one Ray task per seed, at most `workers` in flight; Ray re-runs a task whose worker or
-    node died (`max_retries`), and the task's single result is what counts."""
+def _run_ray(fn, seeds, workers: int | None, address: str, retry: _Retries, deliver) -> None:
+    """Submit one Ray task per seed, at most `workers` in flight; a task whose worker died is
+    submitted again (`retry`), and the task's single result is what counts."""
     with ray_session(address, workers) as ray:
-        task = ray.remote(num_cpus=1, max_retries=max_retries)(_call)
+        task = ray.remote(num_cpus=1, max_retries=0)(_call)
         limit = workers or max(1, int(ray.cluster_resources().get("CPU", 1)))
         queue, in_flight = deque(seeds), {}
         try:
@@ -215,8 +235,8 @@ def _run_ray(fn, seeds, workers: int | None, address: str, max_retries: int, del
                 seed = in_flight.pop(ready[0])
                 try:
                     result = ray.get(ready[0])
-                except ray.exceptions.WorkerCrashedError:
-                    _give_up([seed], max_retries, deliver, lost)
+                except (ray.exceptions.WorkerCrashedError, ray.exceptions.NodeDiedError):  # its worker or node died
+                    queue.extendleft(retry.died([seed]))
                     continue
                 deliver(seed, result)
         finally:

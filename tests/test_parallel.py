@@ -1,5 +1,6 @@
 """drake_manip.parallel: local processes and a local Ray cluster give the sequential results seed
-for seed, also when a worker dies mid-run after finishing its episode."""
+for seed, also when a worker dies mid-run after finishing its episode (which is reported); one
+worker's memory stays bounded over many episodes."""
 
 import os
 
@@ -20,6 +21,18 @@ ISOLATED = ["--policy", "baseline", "--runs", "4", "--seed", "0"]
 def draw(seed):
     """A cheap episode that depends only on its seed (importable by spawned workers)."""
     return np.random.default_rng(seed).integers(0, 1000, 3).tolist()
+
+
+LEAK_MB = 8
+_kept = []  # what leaking episodes keep alive in their process
+
+
+def leak(seed):
+    """An episode that leaves LEAK_MB alive in its process, as each Drake station built does (about
+    80 MB, benchmarks/station_memory.py), and returns (process id, resident MB after it)."""
+    _kept.append(np.ones(LEAK_MB * 2**20, np.uint8))  # written, so resident
+    with open("/proc/self/statm") as f:
+        return os.getpid(), int(f.read().split()[1]) * os.sysconf("SC_PAGE_SIZE") / 2**20
 
 
 def crash_once(monkeypatch, tmp_path, seed):
@@ -43,13 +56,28 @@ def test_rejects_duplicate_seeds_and_worker_counts_below_one():
         run_episodes(draw, [1], workers=0)
 
 
-def test_processes_rerun_the_episode_of_a_dead_worker_and_count_it_once(tmp_path, monkeypatch):
+def test_processes_rerun_the_episode_of_a_dead_worker_count_it_once_and_say_so(tmp_path, monkeypatch):
     marker = crash_once(monkeypatch, tmp_path, 3)
-    seen = []
-    results = run_episodes(draw, range(6), workers=2, progress=lambda s, r: seen.append(s))
+    seen, reruns = [], []
+    results = run_episodes(draw, range(6), workers=2, progress=lambda s, r: seen.append(s),
+                           rerun=lambda s, deaths: reruns.append((s, deaths)))
     assert marker.exists()
     assert results == [draw(s) for s in range(6)]
     assert sorted(seen) == list(range(6))
+    assert (3, 1) in reruns  # episodes in flight beside it lost the pool too, and are re-run as well
+
+
+def test_memory_stays_flat_over_30_episodes_on_one_worker():
+    """--workers 1 (and so --meshcat / --record) ran every episode in this process: 30 leaking
+    episodes grew it by 30 x LEAK_MB. Now no process runs more than TASKS_PER_WORKER of them."""
+    try:
+        measured = run_episodes(leak, range(30), workers=1)
+    finally:
+        _kept.clear()
+    pids = [pid for pid, _ in measured]
+    assert len(set(pids)) == 30 // parallel.TASKS_PER_WORKER and os.getpid() not in pids
+    resident = [mb for _, mb in measured]
+    assert max(resident) - min(resident) < (parallel.TASKS_PER_WORKER + 2) * LEAK_MB
 
 
 def test_an_episode_whose_worker_dies_on_every_allowed_try_is_reported(tmp_path, monkeypatch):
@@ -97,8 +125,11 @@ def test_ray_cluster_of_two_workers_reproduces_the_sequential_metrics(ray_cluste
     assert results["summary"]["baseline"]["pick_success_rate"] == sequential["summary"]["baseline"]["pick_success_rate"]
 
 
-def test_ray_worker_killed_mid_run_still_gives_complete_unduplicated_results(ray_cluster, sequential, tmp_path):
+def test_ray_worker_killed_mid_run_still_gives_complete_unduplicated_results(ray_cluster, sequential, tmp_path,
+                                                                            capsys):
     ray_cluster.unlink(missing_ok=True)
     results = _on_ray(tmp_path)
     assert ray_cluster.exists(), "the worker running the crash seed did not die"
     assert results["runs_finished"] == 4 and outcomes(results) == outcomes(sequential)
+    assert results["worker_deaths"] == [{"policy": "baseline", "run": CRASH_SEED, "deaths": 1}]  # and in the log:
+    assert f"baseline run {CRASH_SEED}: its worker process died (time 1); running it again" in capsys.readouterr().out

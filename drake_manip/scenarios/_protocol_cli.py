@@ -16,8 +16,9 @@ from drake_manip.evaluation.grasping import (
     POLICIES, Attempt, attempt_pick_and_place, objects_on_table, observed_heightmap, simulation_failure, still_failing,
     summarize,
 )
-from drake_manip.live_results import read_resumable, sha256, write_json
-from drake_manip.parallel import add_arguments, check_backend, run_episodes
+from drake_manip.cli import positive_int
+from drake_manip.live_results import check_fresh, exclusive, make_folder, read_resumable, sha256, write_json
+from drake_manip.parallel import TASKS_PER_WORKER, add_arguments, check_backend, run_episodes
 from drake_manip.scenario import load_scenario
 
 DEFAULT_WEIGHTS = Path(__file__).resolve().parents[1] / "models" / "pretrained" / "grconvnet_v2_rgbd_drake.safetensors"
@@ -27,8 +28,9 @@ DEFAULT_AVERAGE_HALF_TURN = True
 
 def parser(description: str, *, objects: int, runs: int) -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(description=description)
-    p.add_argument("--objects", type=int, default=objects, help=f"objects per run (default {objects})")
-    p.add_argument("--runs", type=int, default=runs, help=f"runs (default {runs})")
+    p.add_argument("--objects", type=positive_int, default=objects,
+                   help=f"objects per run (default {objects}; at most what the workspace holds side by side)")
+    p.add_argument("--runs", type=positive_int, default=runs, help=f"runs (default {runs})")
     p.add_argument("--seed", type=int, default=0, help="base seed; run i uses seed + i")
     p.add_argument("--arm", choices=("ur5e", "baxter"), default="ur5e")
     p.add_argument("--object-set", default="household",
@@ -41,12 +43,17 @@ def parser(description: str, *, objects: int, runs: int) -> argparse.ArgumentPar
                         "inference; default on, as the shipped weights were measured)")
     p.add_argument("--calibration", type=Path, default=None,
                    help="camera pose fitted by scenarios.calibration (default: the true pose)")
-    p.add_argument("--max-failures", type=int, default=10, help="failed attempts in a row that end a run")
+    p.add_argument("--max-failures", type=positive_int, default=10, help="failed attempts in a row that end a run")
     p.add_argument("--out", type=Path, default=None, help="output folder")
-    p.add_argument("--resume", action="store_true",
-                   help="keep the runs already in OUT/results.json (same settings, any --runs) and run the rest")
+    earlier = p.add_mutually_exclusive_group()
+    earlier.add_argument("--resume", action="store_true",
+                         help="keep the runs already in OUT/results.json (same settings, any --runs) and run the rest")
+    earlier.add_argument("--overwrite", action="store_true",
+                         help="replace an earlier OUT/results.json (without it, or --resume, one is refused)")
     p.add_argument("--save-images", action="store_true", help="save each frame with the chosen grasp drawn")
-    p.add_argument("--meshcat", action="store_true", help="show the run live in Meshcat (--workers 1 only)")
+    p.add_argument("--meshcat", action="store_true",
+                   help=f"show the run live in Meshcat (--workers 1 only; beyond {TASKS_PER_WORKER} runs each "
+                        "recycled worker process serves its own Meshcat and prints its URL)")
     p.add_argument("--record", action="store_true",
                    help="save a self-contained Meshcat HTML replay (--workers 1 only)")
     add_arguments(p)
@@ -161,18 +168,36 @@ def _settings(args, objects_per_run: int, clutter: bool, out: Path) -> RunSettin
         check_backend(args.workers, args.ray_address)
     except (ValueError, ImportError) as e:
         raise SystemExit(str(e)) from None
-    if args.policy in ("grconvnet", "both") and not args.weights.exists():
-        raise SystemExit(f"weights file {args.weights} not found; train one with training/train_grconvnet.py "
-                         "or pass --weights")
+    if args.policy in ("grconvnet", "both"):
+        _check_weights(args.weights)
     X_WC = None
     if args.calibration is not None:
         from drake_manip.scenarios.calibration import load_calibrated_pose
 
         X_WC = load_calibrated_pose(args.calibration)
-    return RunSettings(arm=args.arm, object_set=args.object_set, objects=objects_per_run, clutter=clutter,
-                       base_seed=args.seed, max_failures=args.max_failures, weights=args.weights.resolve(),
-                       average_half_turn=args.average_half_turn,
-                       X_WC=X_WC, images=out.resolve() if args.save_images else None)
+    settings = RunSettings(arm=args.arm, object_set=args.object_set, objects=objects_per_run, clutter=clutter,
+                           base_seed=args.seed, max_failures=args.max_failures, weights=args.weights.resolve(),
+                           average_half_turn=args.average_half_turn,
+                           X_WC=X_WC, images=out.resolve() if args.save_images else None)
+    workspace = _scenario(settings, args.seed).workspace
+    if objects_per_run > workspace.capacity():
+        raise SystemExit(f"--objects {objects_per_run}: the {args.arm} cell's workspace holds at most "
+                         f"{workspace.capacity()} objects side by side")
+    return settings
+
+
+def _check_weights(path: Path) -> None:
+    """Load the GR-ConvNet weights once here, so that a missing or wrong file (not safetensors, another
+    architecture, tensors of the wrong shape) is refused before any run starts, naming the file."""
+    from drake_manip.models.weights import WeightsError, load_grconvnet
+
+    if not path.exists():
+        raise SystemExit(f"weights file {path} not found; train one with training/train_grconvnet.py "
+                         "or pass --weights")
+    try:
+        load_grconvnet(path)
+    except WeightsError as e:
+        raise SystemExit(f"--weights: {e}") from None
 
 
 def outcomes(results: dict) -> list[dict]:
@@ -186,35 +211,55 @@ RESUME_KEYS = ("protocol", "objects_per_run", "seed", "arm", "object_set", "max_
                "weights_sha256", "average_half_turn", "calibration")
 
 
-def resumable_runs(path: Path, header: dict, keys: list[tuple[str, int]]) -> dict[tuple[str, int], list[Attempt]]:
+def resumable_runs(path: Path, header: dict, keys: list[tuple[str, int]]
+                   ) -> tuple[dict[tuple[str, int], list[Attempt]], dict[tuple[str, int], int]]:
     """The runs of an earlier results.json that this invocation would repeat exactly (every run is a
-    function of its settings and (policy, seed)), by key; raises SystemExit naming what differs."""
-    def parse(old: dict) -> dict[tuple[str, int], list[Attempt]]:
+    function of its settings and (policy, seed)), by key, and how often their workers died (files
+    written before that was recorded: never); raises SystemExit naming what differs."""
+    def parse(old: dict):
         runs: dict[tuple[str, int], list[Attempt]] = {}
         for a in old["attempts"]:
             runs.setdefault((a["policy"], old["seed"] + a["run"]), []).append(Attempt(**a))
-        return runs
+        deaths = {(d["policy"], old["seed"] + d["run"]): int(d["deaths"]) for d in old.get("worker_deaths", [])}
+        return runs, deaths
 
-    runs = read_resumable(path, header, RESUME_KEYS, parse, "a protocol results file")
-    return {key: attempts for key, attempts in runs.items() if key in keys}
+    runs, deaths = read_resumable(path, header, RESUME_KEYS, parse, "a protocol results file")
+    return ({key: attempts for key, attempts in runs.items() if key in keys},
+            {key: n for key, n in deaths.items() if key in runs and key in keys})
+
+
+def _run_viewed(settings: RunSettings, key: tuple[str, int], *, live: bool, record_to: Path | None) -> list[Attempt]:
+    """`run_one`, shown in (`live`) or recorded from (`record_to`) this process's Meshcat: a worker
+    process that runs it starts a Meshcat of its own."""
+    return run_one(settings, key, meshcat=_meshcat() if live or record_to else None, record_to=record_to)
+
+
+@functools.cache
+def _meshcat():
+    """This process's Meshcat, started on first use (it prints its URL)."""
+    from pydrake.geometry import StartMeshcat
+
+    return StartMeshcat()
 
 
 def run_protocol(args, *, name: str, objects_per_run: int, clutter: bool) -> dict:
     """Run the protocol for each policy and seed; keep results.json current as runs finish, and
     print a table at the end. Attempts are listed by policy, then seed, whatever finished first.
-    With ``--resume`` the runs already in OUT/results.json are kept and only the others run."""
+    With ``--resume`` the runs already in OUT/results.json are kept and only the others run; an
+    earlier results.json is replaced only with ``--overwrite``, and one OUT takes one run at a time."""
+    out = make_folder(args.out or Path("out") / name)
+    with exclusive(out / "results.json"):
+        check_fresh(out / "results.json", args.resume, args.overwrite)
+        return _run_protocol(args, out, name=name, objects_per_run=objects_per_run, clutter=clutter)
+
+
+def _run_protocol(args, out: Path, *, name: str, objects_per_run: int, clutter: bool) -> dict:
+    """`run_protocol` once OUT is this invocation's."""
     from tqdm import tqdm
 
-    out = args.out or Path("out") / name
-    out.mkdir(parents=True, exist_ok=True)
     settings = _settings(args, objects_per_run, clutter, out)
     policies = list(POLICIES) if args.policy == "both" else [args.policy]
     keys = [(policy, args.seed + run) for policy in policies for run in range(args.runs)]
-    meshcat = None
-    if args.meshcat or args.record:
-        from pydrake.geometry import StartMeshcat
-
-        meshcat = StartMeshcat()
     header = {"protocol": name, "objects_per_run": objects_per_run, "runs": args.runs,
               "seed": args.seed, "arm": args.arm, "object_set": args.object_set, "max_failures": args.max_failures,
               "weights": str(args.weights) if "grconvnet" in policies else None,
@@ -222,14 +267,16 @@ def run_protocol(args, *, name: str, objects_per_run: int, clutter: bool) -> dic
               "average_half_turn": args.average_half_turn if "grconvnet" in policies else None,
               "calibration": str(args.calibration) if args.calibration is not None else None,
               "workers": args.workers, "ray_address": args.ray_address}
-    started, finished = time.perf_counter(), {}
+    started, finished, deaths = time.perf_counter(), {}, {}  # deaths: key -> times its worker died
     if args.resume and (out / "results.json").exists():
-        finished.update(resumable_runs(out / "results.json", header, keys))
+        finished, deaths = resumable_runs(out / "results.json", header, keys)
 
     def results(complete: bool) -> dict:
         attempts = [a for key in keys for a in finished.get(key, [])]
         return {**header, "complete": complete, "runs_finished": len(finished),
                 "wall_time_s": round(time.perf_counter() - started, 1),
+                "worker_deaths": [{"policy": key[0], "run": key[1] - args.seed, "deaths": deaths[key]}
+                                  for key in keys if key in deaths],
                 "summary": summarize(attempts), "attempts": [dc.asdict(a) for a in attempts]}
 
     bar = tqdm(total=len(keys), initial=len(finished), desc=name, unit="run")
@@ -241,12 +288,17 @@ def run_protocol(args, *, name: str, objects_per_run: int, clutter: bool) -> dic
         bar.update(1)
         bar.set_postfix_str(" ".join(f"{p} {s['successes']}/{s['attempts']}" for p, s in live["summary"].items()))
 
-    run = functools.partial(run_one, settings, meshcat=meshcat, record_to=out if args.record else None)
+    run = functools.partial(_run_viewed, settings, live=args.meshcat, record_to=out if args.record else None)
     def lost(key, error) -> list[Attempt]:  # a run whose worker crashed on every try: recorded, the rest go on
         return [simulation_failure(key[1] - args.seed, 0, key[0], error)]
 
+    def rerun(key, count: int) -> None:  # said in the log now and in results.json with the run's attempts
+        deaths[key] = count
+        bar.write(f"{key[0]} run {key[1] - args.seed}: its worker process died (time {count}); running it again")
+
     todo = [key for key in keys if key not in finished]
-    run_episodes(run, todo, workers=args.workers, ray_address=args.ray_address, progress=progress, lost=lost)
+    run_episodes(run, todo, workers=args.workers, ray_address=args.ray_address, progress=progress, lost=lost,
+                 rerun=rerun)
     bar.close()
     final = results(True)
     write_json(out / "results.json", final)

@@ -6,6 +6,7 @@ import os
 os.environ.setdefault("DRAKE_ALLOW_NETWORK", "none")
 
 import json
+import os
 import sys
 
 import pytest
@@ -87,3 +88,68 @@ def test_resume_refuses_results_of_other_settings_naming_them(sequential, tmp_pa
     (tmp_path / "results.json").write_text("{not json")
     with pytest.raises(SystemExit, match="not a protocol results file"):
         clutter.main([*SHORT, "--resume", "--out", str(tmp_path)])
+
+
+def test_a_finished_results_file_is_kept_unless_resumed_or_overwritten(sequential, tmp_path, monkeypatch):
+    from drake_manip.scenarios import _protocol_cli
+
+    finished = sequential[1].read_text()
+    (tmp_path / "results.json").write_text(finished)
+    with pytest.raises(SystemExit, match="results.json exists: pass --resume .*, --overwrite to replace it"):
+        clutter.main(["--policy", "baseline", "--objects", "1", "--runs", "1", "--out", str(tmp_path)])
+    assert (tmp_path / "results.json").read_text() == finished
+    monkeypatch.setattr(_protocol_cli, "run_one", lambda settings, key, **kw: [])  # no simulation needed here
+    replaced = clutter.main(["--policy", "baseline", "--objects", "1", "--runs", "1", "--overwrite", "--out", str(tmp_path)])
+    assert replaced["objects_per_run"] == 1 and json.loads((tmp_path / "results.json").read_text()) == replaced
+
+
+@pytest.mark.parametrize("flags, message", [
+    (["--runs", "-1"], "argument --runs: expected an integer >= 1, got '-1'"),
+    (["--objects", "0"], "argument --objects: expected an integer >= 1, got '0'"),
+    (["--objects", "-3"], "argument --objects: expected an integer >= 1, got '-3'"),
+    (["--max-failures", "0"], "argument --max-failures: expected an integer >= 1, got '0'"),
+    (["--max-failures", "-1"], "argument --max-failures: expected an integer >= 1, got '-1'"),
+    (["--workers", "0"], "argument --workers: expected an integer >= 1, got '0'"),
+    (["--resume", "--overwrite"], "argument --overwrite: not allowed with argument --resume"),
+])
+def test_nonsense_counts_are_refused_naming_the_flag(flags, message, tmp_path, capsys):
+    with pytest.raises(SystemExit):
+        clutter.main(["--policy", "baseline", *flags, "--out", str(tmp_path)])
+    assert message in capsys.readouterr().err and not (tmp_path / "results.json").exists()
+
+
+def test_more_objects_than_the_workspace_holds_and_an_unusable_out_are_refused(tmp_path):
+    with pytest.raises(SystemExit, match="--objects 1000: the ur5e cell's workspace holds at most 64 objects"):
+        clutter.main(["--policy", "baseline", "--objects", "1000", "--out", str(tmp_path)])
+    (tmp_path / "afile").write_text("")
+    with pytest.raises(SystemExit, match=r"afile/sub: cannot create the output folder \(Not a directory"):
+        clutter.main([*SHORT, "--out", str(tmp_path / "afile" / "sub")])
+
+
+def test_a_second_run_on_the_same_out_is_refused_while_the_first_holds_it(tmp_path):
+    from drake_manip.live_results import exclusive
+
+    with exclusive(tmp_path / "results.json"):
+        with pytest.raises(SystemExit, match=rf"results.json is being written by process {os.getpid()}"):
+            clutter.main([*SHORT, "--out", str(tmp_path)])
+    assert not (tmp_path / "results.json").exists()
+
+
+def test_wrong_weights_are_refused_before_any_run_starts(tmp_path, monkeypatch):
+    from safetensors.torch import save_file
+
+    from drake_manip.models.grconvnet import GRConvNet
+    from drake_manip.models.weights import read_metadata, save_weights
+    from drake_manip.scenarios import _protocol_cli
+
+    monkeypatch.setattr(_protocol_cli, "run_episodes", lambda *a, **kw: pytest.fail("a run started"))
+    garbage = tmp_path / "garbage.safetensors"
+    garbage.write_bytes(b"\x00" * 64)
+    header = read_metadata(save_weights(GRConvNet(channels=8), tmp_path / "real.safetensors"))
+    narrow = tmp_path / "narrow.safetensors"  # its header says 8 channels, its tensors have 4
+    save_file(GRConvNet(channels=4).state_dict(), str(narrow), metadata=header)
+    for weights, message in [(garbage, "garbage.safetensors: not a readable safetensors file"),
+                             (narrow, "narrow.safetensors: .* tensors have the wrong shape")]:
+        with pytest.raises(SystemExit, match=f"--weights: .*{message}"):
+            clutter.main(["--policy", "grconvnet", "--weights", str(weights), "--runs", "1", "--out",
+                          str(tmp_path / weights.stem)])

@@ -1,0 +1,30 @@
+"""Value checks shared by the command lines: argparse types that refuse nonsense counts as the flag
+is read (argparse then names the flag: "argument --runs: expected an integer >= 1, got '-1'")."""
+
+from __future__ import annotations
+
+import argparse
+from typing import Callable
+
+
+def int_at_least(low: int, high: int | None = None) -> Callable[[str], int]:
+    """An argparse type: an integer in [low, high] (no upper bound when `high` is None)."""
+    expected = f"an integer >= {low}" if high is None else f"an integer from {low} to {high}"
+
+    def parse(text: str) -> int:
+        try:
+            value = int(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"expected {expected}, got {text!r}") from None
+        if value < low or (high is not None and value > high):
+            raise argparse.ArgumentTypeError(f"expected {expected}, got {text!r}")
+        return value
+
+    parse.__name__ = expected  # what argparse calls the type in its own messages
+    return parse
+
+
+#: A count of at least one (runs, objects, iterations, workers...).
+positive_int = int_at_least(1)
+#: A count that may be zero (0 meaning "none" where the flag says so).
+nonnegative_int = int_at_least(0)
