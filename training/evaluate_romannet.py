@@ -11,7 +11,8 @@ pick success and action efficiency (drake_manip.evaluation.rl_metrics). Arrangem
 tests on 30 objects by default (training used 10); stacking's picks turn square to the cube's faces unless
 --no-align-picks (BlockStacking.align_picks). Prints a table and writes JSON (--out, default
 beside the weights), kept current as runs finish ("complete": false until the last), so a stopped
-evaluation can be read and --resume'd; --card appends the table to the weights' model card. Each run builds its own
+evaluation can be read and --resume'd (an earlier file is replaced only with --overwrite, and one
+--out takes one evaluation at a time); --card appends the table to the weights' model card. Each run builds its own
 env from its seed (drake_manip.rl.evaluation), so --workers / --ray-address (as for the grasping
 protocols) give the sequential results, run for run.
 """
@@ -26,10 +27,15 @@ from pathlib import Path
 
 os.environ.setdefault("DRAKE_ALLOW_NETWORK", "none")
 
+from drake_manip.cli import int_at_least, positive_int  # noqa: E402
 from drake_manip.envs.arrangements import NUM_CASES  # noqa: E402
 from drake_manip.envs.stacking import BlockStacking  # noqa: E402
 from drake_manip.evaluation.rl_metrics import SIMULATION_FAILED, EpisodeLog, summarize  # noqa: E402
-from drake_manip.live_results import read_resumable, sha256, write_json  # noqa: E402
+from drake_manip.live_results import (  # noqa: E402
+    check_fresh, exclusive, make_folder, read_resumable, sha256, write_json,
+)
+from drake_manip.models.romannet import load_romannet  # noqa: E402
+from drake_manip.models.weights import WeightsError  # noqa: E402
 from drake_manip.parallel import add_arguments, check_backend, run_episodes  # noqa: E402
 from drake_manip.rl.evaluation import EvalSettings, run_test  # noqa: E402
 from drake_manip.rl.training import TASKS, append_card_section, card_path, command_line, metrics_table  # noqa: E402
@@ -50,13 +56,17 @@ RESUME_KEYS = ("weights_sha256", "task", "num_objects", "object_set", "goal_heig
                "online_learning", "avoid_repeated_failures", "candidate_inset", "align_picks")
 
 
-def resumable_runs(path: Path, header: dict, keys: list) -> dict:
+def resumable_runs(path: Path, header: dict, keys: list) -> tuple[dict, dict]:
     """The runs of an earlier results file that this invocation would repeat exactly (a run is a
-    function of its settings and key), by (case, run) key; SystemExit naming what differs."""
-    runs = read_resumable(path, header, RESUME_KEYS,
-                          lambda old: {(r["case"], r["run"]): EpisodeLog.from_dict(r) for r in old["runs"]},
-                          "an evaluate_romannet results file")
-    return {key: log for key, log in runs.items() if key in keys}
+    function of its settings and key), by (case, run) key, and how often their workers died (files
+    written before that was recorded: never); SystemExit naming what differs."""
+    runs, deaths = read_resumable(
+        path, header, RESUME_KEYS,
+        lambda old: ({(r["case"], r["run"]): EpisodeLog.from_dict(r) for r in old["runs"]},
+                     {(d["case"], d["run"]): int(d["deaths"]) for d in old.get("worker_deaths", [])}),
+        "an evaluate_romannet results file")
+    return ({key: log for key, log in runs.items() if key in keys},
+            {key: n for key, n in deaths.items() if key in runs and key in keys})
 
 
 def aligned_picks(task: str, flag: bool | None) -> bool | None:
@@ -74,19 +84,22 @@ def parse_args(argv=None) -> argparse.Namespace:
     p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     p.add_argument("--weights", type=Path, required=True)
     p.add_argument("--task", choices=TASKS, required=True)
-    p.add_argument("--runs", type=int, default=30, help="test runs per case")
-    p.add_argument("--case", type=int, help="arrangements: only this case (default: all 11)")
-    p.add_argument("--num-objects", type=int, help="default: 30 for clutter, 10 for stacking and suction")
+    p.add_argument("--runs", type=positive_int, default=30, help="test runs per case")
+    p.add_argument("--case", type=int_at_least(1, NUM_CASES), help="arrangements: only this case (default: all 11)")
+    p.add_argument("--num-objects", type=positive_int, help="default: 30 for clutter, 10 for stacking and suction")
     p.add_argument("--object-set", help="object set of clutter / suction (default: the env's)")
-    p.add_argument("--goal-height", type=int, default=4)
-    p.add_argument("--max-actions", type=int, help="action cap per run (default: the env's)")
+    p.add_argument("--goal-height", type=positive_int, default=4)
+    p.add_argument("--max-actions", type=positive_int, help="action cap per run (default: the env's)")
     p.add_argument("--seed", type=int, default=0, help="seeds the objects and the test scenes")
-    p.add_argument("--threads", type=int, default=1)
+    p.add_argument("--threads", type=positive_int, default=1)
     p.add_argument("--device", default=None)
     p.add_argument("--out", type=Path, help="JSON results (default: <weights stem>_eval_<task>.json beside the weights)")
     p.add_argument("--card", action="store_true", help="append the results to the weights' model card")
-    p.add_argument("--resume", action="store_true",
-                   help="keep the runs already in --out (same weights and settings, any --runs) and run the rest")
+    earlier = p.add_mutually_exclusive_group()
+    earlier.add_argument("--resume", action="store_true",
+                         help="keep the runs already in --out (same weights and settings, any --runs) and run the rest")
+    earlier.add_argument("--overwrite", action="store_true",
+                         help="replace an earlier --out (without it, or --resume, one is refused)")
     p.add_argument("--online-learning", action="store_true",
                    help="learn during each run from every step (one SGD step on it, no replay), as the public "
                         "code's test mode; the weights are reset at each run either way (default: frozen)")
@@ -109,20 +122,32 @@ def parse_args(argv=None) -> argparse.Namespace:
         p.error(f"--align-picks is for --task stacking, not {args.task}")
     if not args.weights.exists():
         p.error(f"weights file {args.weights} not found")
+    try:  # here, not in the first run: a wrong file is refused before any work
+        load_romannet(args.weights)
+    except WeightsError as e:
+        p.error(str(e))
     return args
 
 
 def main(argv=None) -> dict:
     args = parse_args(argv)
+    out = args.out or args.weights.with_name(f"{args.weights.stem}_eval_{args.task}.json")
+    make_folder(out.parent)
+    with exclusive(out):
+        check_fresh(out, args.resume, args.overwrite)
+        return evaluate(args, out)
+
+
+def evaluate(args: argparse.Namespace, out: Path) -> dict:
+    """`main` once `out` is this invocation's: run the test runs not kept from it, write it."""
     cases = ([args.case] if args.case else list(range(1, NUM_CASES + 1))) if args.task == "arrangements" else [None]
-    num_objects = args.num_objects or TEST_OBJECTS[args.task]
+    num_objects = TEST_OBJECTS[args.task] if args.num_objects is None else args.num_objects
     settings = EvalSettings(weights=args.weights.resolve(), task=args.task, num_objects=num_objects,
                             object_set=args.object_set, goal_height=args.goal_height, max_actions=args.max_actions,
                             seed=args.seed, threads=args.threads, device=args.device,
                             online_learning=args.online_learning, avoid_repeats=args.avoid_repeated_failures,
                             candidate_inset=args.candidate_inset, align_picks=args.align_picks)
     keys = [(case, run) for case in cases for run in range(args.runs)]
-    out = args.out or args.weights.with_name(f"{args.weights.stem}_eval_{args.task}.json")
     header = {"weights": str(args.weights), "weights_sha256": sha256(args.weights), "task": args.task,
               "runs_per_case": args.runs, "num_objects": num_objects if args.task != "arrangements" else None,
               "object_set": args.object_set, "goal_height": args.goal_height, "max_actions": args.max_actions,
@@ -130,7 +155,7 @@ def main(argv=None) -> dict:
               "avoid_repeated_failures": args.avoid_repeated_failures, "candidate_inset": args.candidate_inset,
               "align_picks": aligned_picks(args.task, args.align_picks),
               "command": command_line()}
-    logs = resumable_runs(out, header, keys) if args.resume and out.exists() else {}
+    logs, deaths = resumable_runs(out, header, keys) if args.resume and out.exists() else ({}, {})
 
     def report(complete: bool) -> dict:
         done = [key for key in keys if key in logs]
@@ -141,6 +166,8 @@ def main(argv=None) -> dict:
             overall["cases_fully_completed"] = sum(r["completion_rate"] == 1.0 for r in results.values())
             results["all cases"] = overall
         return json_ready({**header, "complete": complete, "runs_finished": len(done), "results": results,
+                           "worker_deaths": [{"case": case, "run": run, "deaths": deaths[(case, run)]}
+                                             for case, run in keys if (case, run) in deaths],
                            "runs": [{"case": case, "run": run, **logs[(case, run)].to_dict()} for case, run in done]})
 
     def progress(key, log) -> None:
@@ -154,10 +181,15 @@ def main(argv=None) -> dict:
         print(f"{case_name(args.task, key[0])} run {key[1] + 1}/{args.runs}: {error}", flush=True)
         return EpisodeLog(0, done_reason=SIMULATION_FAILED, error=str(error))
 
+    def rerun(key, count: int) -> None:  # said now and in the results file
+        deaths[key] = count
+        print(f"{case_name(args.task, key[0])} run {key[1] + 1}/{args.runs}: its worker process died (time {count}); "
+              "running it again", flush=True)
+
     if logs:
         print(f"resuming {out}: {len(logs)} of {len(keys)} runs kept", flush=True)
     run_episodes(functools.partial(run_test, settings), [key for key in keys if key not in logs],
-                 workers=args.workers, ray_address=args.ray_address, progress=progress, lost=lost)
+                 workers=args.workers, ray_address=args.ray_address, progress=progress, lost=lost, rerun=rerun)
     final = report(True)
     write_json(out, final)
     print(metrics_table(final["results"]))

@@ -36,9 +36,13 @@ from pathlib import Path
 
 os.environ.setdefault("DRAKE_ALLOW_NETWORK", "none")
 
-from drake_manip.checkpoint import load_checkpoint  # noqa: E402
+from drake_manip.checkpoint import CheckpointError, load_checkpoint  # noqa: E402
+from drake_manip.cli import int_at_least, nonnegative_int, positive_int  # noqa: E402
+from drake_manip.envs.arrangements import NUM_CASES  # noqa: E402
+from drake_manip.live_results import exclusive, make_folder  # noqa: E402
 from drake_manip.parallel import RAY_HINT  # noqa: E402
 from drake_manip.rl.actors import SYNC_EVERY, ActorPool  # noqa: E402
+from drake_manip.rl.replay import ReplayFileError  # noqa: E402
 from drake_manip.rl.training import (  # noqa: E402
     ANGLE_HEADS, BOOTSTRAPS, CHECKPOINT, EXPLORATIONS, NETWORKS, REWARDS, TASKS, RESUME_OVERRIDES, TrainConfig,
     Trainer, stored_config,
@@ -53,21 +57,21 @@ def parse_args(argv=None) -> argparse.Namespace:
     p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0], epilog=__doc__.split("\n\n", 2)[2],
                                 formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("--out", type=Path, required=True)
-    p.add_argument("--iterations", type=int, required=True, help="total training iterations to reach")
+    p.add_argument("--iterations", type=positive_int, required=True, help="total training iterations to reach")
     p.add_argument("--resume", action="store_true", help="continue the run saved in --out (if any)")
-    p.add_argument("--checkpoint-every", type=int, default=25)
-    p.add_argument("--keep-every", type=int, default=250,
+    p.add_argument("--checkpoint-every", type=positive_int, default=25)
+    p.add_argument("--keep-every", type=nonnegative_int, default=250,
                    help="keep a copy of the weights every this many iterations, romannet_itNNNNNN.safetensors "
                         "(a multiple of --checkpoint-every; 0: none)")
-    p.add_argument("--threads", type=int, default=1, help="torch CPU threads")
+    p.add_argument("--threads", type=positive_int, default=1, help="torch CPU threads")
     p.add_argument("--device", default=None, help="torch device (default: cuda if present, else cpu)")
     p.add_argument("--no-progress", action="store_true", help="no progress bar or per-iteration lines")
-    p.add_argument("--actors", type=int, default=None,
+    p.add_argument("--actors", type=positive_int, default=None,
                    help="Ray actors stepping envs for this learner (default: none, one process acts and learns)")
     p.add_argument("--ray-address", default=None,
                    help="with --actors: 'local' (default) starts a cluster of --actors CPUs here; 'auto' or "
                         "HOST:6379 joins one started with `ray start`")
-    p.add_argument("--sync-every", type=int, default=SYNC_EVERY,
+    p.add_argument("--sync-every", type=positive_int, default=SYNC_EVERY,
                    help=f"with --actors: steps an actor takes between weight refreshes (default {SYNC_EVERY})")
     # Run settings (TrainConfig): None means "the default", or with --resume "as stored".
     p.add_argument("--task", choices=TASKS)
@@ -75,16 +79,16 @@ def parse_args(argv=None) -> argparse.Namespace:
     p.add_argument("--exploration", choices=EXPLORATIONS)
     p.add_argument("--network", choices=NETWORKS)
     p.add_argument("--seed", type=int)
-    p.add_argument("--num-objects", type=int, help="clutter objects, stacking cubes or suction items")
+    p.add_argument("--num-objects", type=positive_int, help="clutter objects, stacking cubes or suction items")
     p.add_argument("--object-set", help="object set of clutter / suction (default: the env's)")
-    p.add_argument("--case", type=int, help="arrangements case 1..11")
-    p.add_argument("--goal-height", type=int, help="stacking goal height")
-    p.add_argument("--max-actions", type=int, help="action cap per episode (default: the env's)")
-    p.add_argument("--channels", type=int, help="filters per net")
-    p.add_argument("--blocks", type=int, help="residual blocks per net")
-    p.add_argument("--batch-size", type=int)
-    p.add_argument("--replay-capacity", type=int)
-    p.add_argument("--curve-window", type=int, help="iterations of the rolling learning-curve means")
+    p.add_argument("--case", type=int_at_least(1, NUM_CASES), help=f"arrangements case 1..{NUM_CASES}")
+    p.add_argument("--goal-height", type=positive_int, help="stacking goal height")
+    p.add_argument("--max-actions", type=positive_int, help="action cap per episode (default: the env's)")
+    p.add_argument("--channels", type=positive_int, help="filters per net")
+    p.add_argument("--blocks", type=positive_int, help="residual blocks per net")
+    p.add_argument("--batch-size", type=positive_int)
+    p.add_argument("--replay-capacity", type=positive_int)
+    p.add_argument("--curve-window", type=positive_int, help="iterations of the rolling learning-curve means")
     p.add_argument("--angle-exploration", type=float,
                    help=f"probability of a uniformly drawn angle on a greedy action (default "
                         f"{TrainConfig.angle_exploration}; runs saved before it existed used 0)")
@@ -106,10 +110,6 @@ def parse_args(argv=None) -> argparse.Namespace:
         p.error(f"--align-picks is for --task stacking, not {args.task}")
     if args.actors is None and args.ray_address is not None:
         p.error("--ray-address needs --actors")
-    if args.actors is not None and args.actors < 1:
-        p.error(f"--actors must be at least 1, got {args.actors}")
-    if args.sync_every < 1:
-        p.error(f"--sync-every must be at least 1, got {args.sync_every}")
     if args.actors is not None and importlib.util.find_spec("ray") is None:
         p.error(f"--actors runs on Ray, which is not installed; {RAY_HINT}")
     return args
@@ -122,7 +122,10 @@ def make_trainer(args: argparse.Namespace) -> Trainer:
     kwargs = {"device": args.device, "threads": args.threads}
     has_checkpoint = (args.out / CHECKPOINT).exists()
     if args.resume and has_checkpoint:
-        state = load_checkpoint(args.out / CHECKPOINT)
+        try:
+            state = load_checkpoint(args.out / CHECKPOINT)
+        except CheckpointError as e:
+            sys.exit(f"--resume: {e}")
         stored = dc.asdict(stored_config(state["config"]))
         conflicts = {k: (v, stored[k]) for k, v in given.items() if stored[k] != v}
         overrides = {k: given[k] for k in conflicts if k in RESUME_OVERRIDES}
@@ -132,7 +135,10 @@ def make_trainer(args: argparse.Namespace) -> Trainer:
         for k, v in overrides.items():
             print(f"--resume: {k} changes from {stored[k]!r} to {v!r} from iteration {int(state['iteration'])} on",
                   flush=True)
-        return Trainer.resume(args.out, overrides, **kwargs)
+        try:
+            return Trainer.resume(args.out, overrides, **kwargs)
+        except ReplayFileError as e:
+            sys.exit(f"--resume: {e} (named by {args.out / CHECKPOINT})")
     if has_checkpoint:
         sys.exit(f"{args.out / CHECKPOINT} exists: pass --resume to continue it, or choose another --out")
     return Trainer(TrainConfig(**given), args.out, **kwargs)
@@ -140,6 +146,12 @@ def make_trainer(args: argparse.Namespace) -> Trainer:
 
 def main(argv=None) -> dict:
     args = parse_args(argv)
+    with exclusive(make_folder(args.out) / CHECKPOINT):  # one run per --out: no two writing its checkpoints
+        return train(args)
+
+
+def train(args: argparse.Namespace) -> dict:
+    """`main` once --out is this invocation's: train (or resume), print and return the summary."""
     trainer = make_trainer(args)
     if trainer.iteration:
         print(f"resumed {args.out} at iteration {trainer.iteration} (a new episode starts)", flush=True)

@@ -22,12 +22,18 @@ checkpoint is tens of MB, not 1.2 GB.
 from __future__ import annotations
 
 import os
+import zipfile
+import zlib
 from dataclasses import dataclass, fields
 from pathlib import Path
 
 import numpy as np
 
 from drake_manip.models.romannet import INPUT_SIZE, PRIMITIVES
+
+
+class ReplayFileError(ValueError):
+    """A replay file that is missing, truncated, corrupt or not written by :meth:`RankBasedReplay.save`."""
 
 #: Rank-based prioritization exponents from Schaul et al. (α for sampling, β for importance weights).
 DEFAULT_ALPHA = 0.7
@@ -248,10 +254,18 @@ class RankBasedReplay:
 
     @classmethod
     def load(cls, path: str | os.PathLike) -> RankBasedReplay:
-        """A buffer rebuilt from a file written by :meth:`save` (read with ``allow_pickle=False``)."""
-        with np.load(path, allow_pickle=False) as state:
-            state = dict(state)
-        buffer = cls(int(state["capacity"]), shape=tuple(int(v) for v in state["shape"]),
-                     with_prev_q=bool(state["with_prev_q"]), alpha=float(state["alpha"]), beta=float(state["beta"]))
-        buffer.load_state_dict(state)
+        """A buffer rebuilt from a file written by :meth:`save` (read with ``allow_pickle=False``);
+        ReplayFileError naming the file when it is missing or does not read as one."""
+        if not Path(path).is_file():
+            raise ReplayFileError(f"{path}: replay file not found")
+        try:
+            with np.load(path, allow_pickle=False) as state:
+                state = dict(state)
+            buffer = cls(int(state["capacity"]), shape=tuple(int(v) for v in state["shape"]),
+                         with_prev_q=bool(state["with_prev_q"]), alpha=float(state["alpha"]),
+                         beta=float(state["beta"]))
+            buffer.load_state_dict(state)
+        except (OSError, EOFError, KeyError, ValueError, zipfile.BadZipFile, zlib.error) as e:
+            raise ReplayFileError(f"{path}: not a readable replay file (truncated or corrupt?): "
+                                  f"{type(e).__name__}: {e}") from None
         return buffer

@@ -742,9 +742,10 @@ class Trainer:
         if set(overrides) - set(RESUME_OVERRIDES):
             raise ValueError(f"a resumed run may change only {RESUME_OVERRIDES}, got {sorted(overrides)}")
         config = dc.replace(stored_config(state["config"]), **overrides)
+        replay = RankBasedReplay.load(out / state["replay_file"])  # before the env is built: a bad file fails at once
         trainer = cls(config, out, **kwargs)
         trainer.load_state_dict({**state, "config": dc.asdict(config)})
-        trainer.replay = RankBasedReplay.load(out / state["replay_file"])
+        trainer.replay = replay
         return trainer
 
     def close(self) -> None:

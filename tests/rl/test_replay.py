@@ -5,7 +5,7 @@ import dataclasses as dc
 import numpy as np
 import pytest
 
-from drake_manip.rl.replay import RankBasedReplay, Transition
+from drake_manip.rl.replay import RankBasedReplay, ReplayFileError, Transition
 
 SHAPE = (8, 8)
 
@@ -118,6 +118,22 @@ def test_state_round_trips_through_npz_without_pickle(tmp_path):
     assert buffer.add(_transition(9, prev_q=True)) == loaded.add(_transition(9, prev_q=True)) == 2
     with pytest.raises(ValueError, match=r"\(capacity, shape, with_prev_q\)"):
         RankBasedReplay(7, shape=SHAPE, with_prev_q=True).load_state_dict(buffer.state_dict())
+
+
+def test_missing_truncated_and_foreign_replay_files_are_named(tmp_path):
+    buffer = RankBasedReplay(4, shape=SHAPE)
+    for i in range(4):
+        buffer.add(_transition(i))
+    data = buffer.save(tmp_path / "replay.npz").read_bytes()
+    with pytest.raises(ReplayFileError, match=r"missing.npz: replay file not found"):
+        RankBasedReplay.load(tmp_path / "missing.npz")
+    for name, content in [("half.npz", data[: len(data) // 2]), ("tail.npz", data[:-40]), ("text.npz", b"not a zip")]:
+        (tmp_path / name).write_bytes(content)
+        with pytest.raises(ReplayFileError, match=rf"{name}: not a readable replay file \(truncated or corrupt\?\)"):
+            RankBasedReplay.load(tmp_path / name)
+    np.savez(tmp_path / "other.npz", weights=np.zeros(3))  # an .npz, but not a buffer's
+    with pytest.raises(ReplayFileError, match=r"other.npz: .*KeyError"):
+        RankBasedReplay.load(tmp_path / "other.npz")
 
 
 def test_a_saved_buffer_of_table_heightmaps_is_compressed(tmp_path):

@@ -139,3 +139,71 @@ def test_evaluation_files_record_whether_stacking_picks_were_aligned(script):
     aligned_picks = script("training/evaluate_romannet.py").aligned_picks
     assert aligned_picks("stacking", None) is True and aligned_picks("stacking", False) is False
     assert aligned_picks("clutter", None) is None  # as files written before the setting existed
+
+
+def test_nonsense_counts_are_refused_naming_the_flag(script, capsys, tmp_path):
+    train_cli, evaluate = script("training/train_romannet.py"), script("training/evaluate_romannet.py")
+    weights = _romannet_weights(tmp_path)
+    for main, flags, message in [
+        (train_cli.main, ["--out", str(tmp_path / "run"), "--iterations", "-3"], "--iterations: expected an integer >= 1, got '-3'"),
+        (train_cli.main, ["--out", str(tmp_path / "run"), "--iterations", "5", "--case", "12"],
+         "--case: expected an integer from 1 to 11, got '12'"),
+        (evaluate.main, ["--weights", str(weights), "--task", "clutter", "--runs", "-1"], "--runs: expected an integer >= 1, got '-1'"),
+        (evaluate.main, ["--weights", str(weights), "--task", "clutter", "--num-objects", "0"],
+         "--num-objects: expected an integer >= 1, got '0'"),  # was read as "not given": 30 objects
+    ]:
+        with pytest.raises(SystemExit):
+            main(flags)
+        assert message in capsys.readouterr().err
+    assert not (tmp_path / "run").exists()
+
+
+def _romannet_weights(folder: Path, tensors_of_channels: int | None = None) -> Path:
+    """A small RoManNet weights file; with `tensors_of_channels`, its tensors are of another width
+    than its header says (a file that loads as safetensors but not as the model it names)."""
+    from safetensors.torch import save_file
+
+    from drake_manip.models.romannet import RoManNet, save_romannet
+
+    path = folder / "romannet.safetensors"
+    model = save_romannet(RoManNet(8, blocks=1), path)
+    if tensors_of_channels is not None:
+        from safetensors import safe_open
+
+        with safe_open(str(model), framework="pt") as f:
+            header = f.metadata()
+        save_file(RoManNet(tensors_of_channels, blocks=1).state_dict(), str(path), metadata=header)
+    return path
+
+
+def test_evaluation_checks_its_weights_output_and_earlier_results_before_any_run(script, capsys, tmp_path):
+    evaluate = script("training/evaluate_romannet.py")
+    bad = _romannet_weights(tmp_path, tensors_of_channels=4)
+    with pytest.raises(SystemExit):
+        evaluate.main(["--weights", str(bad), "--task", "clutter"])
+    assert f"{bad}: tensors do not match the architecture" in capsys.readouterr().err
+    weights, earlier = _romannet_weights(tmp_path), tmp_path / "eval.json"
+    earlier.write_text('{"complete": true}')
+    common = ["--weights", str(weights), "--task", "clutter", "--runs", "1", "--out"]
+    with pytest.raises(SystemExit, match="eval.json exists: pass --resume .* --overwrite"):
+        evaluate.main([*common, str(earlier)])
+    assert earlier.read_text() == '{"complete": true}'
+    with pytest.raises(SystemExit, match="cannot create the output folder"):
+        evaluate.main([*common, str(earlier / "sub" / "eval.json")])  # a file where a folder should be
+    from drake_manip.live_results import exclusive
+
+    with exclusive(tmp_path / "other.json"), pytest.raises(SystemExit, match="other.json is being written by process"):
+        evaluate.main([*common, str(tmp_path / "other.json")])
+
+
+def test_resume_with_its_replay_file_missing_or_truncated_names_the_file(killed_and_resumed, tmp_path, script):
+    train_cli = script("training/train_romannet.py")
+    out = tmp_path / "run"
+    shutil.copytree(killed_and_resumed[0], out)
+    replay = next(out.glob("replay-*.npz"))
+    replay.write_bytes(replay.read_bytes()[:100])
+    with pytest.raises(SystemExit, match=rf"{replay.name}: not a readable replay file .*named by .*checkpoint"):
+        train_cli.main(["--out", str(out), "--iterations", "99", "--resume", "--no-progress"])
+    replay.unlink()
+    with pytest.raises(SystemExit, match=rf"{replay.name}: replay file not found"):
+        train_cli.main(["--out", str(out), "--iterations", "99", "--resume", "--no-progress"])
