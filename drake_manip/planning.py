@@ -19,6 +19,7 @@ from pydrake.multibody.plant import MultibodyPlant
 from pydrake.solvers import Solve
 from pydrake.trajectories import PiecewisePolynomial
 
+from drake_manip.cell import add_cell_models
 from drake_manip.scenario import EndEffectorConfig, Scenario
 from drake_manip.systems.gripper import FINGER_GAINS
 
@@ -112,8 +113,6 @@ def R_WT_top_down(theta: float) -> RotationMatrix:
 
 def build_arm_plant(scenario: Scenario):
     """A plant of the fixtures, arm and end effector only (no loose objects), for planning."""
-    from drake_manip.station import add_cell_models
-
     plant = MultibodyPlant(0.0)
     arm, ee_instance, tool_frame, _ = add_cell_models(plant, scenario)
     plant.Finalize()

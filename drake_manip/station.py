@@ -23,26 +23,28 @@ from pydrake.geometry import (
     RenderEngineVtkParams,
     SceneGraph,
 )
-from pydrake.math import RigidTransform, RollPitchYaw, RotationMatrix
+from pydrake.math import RigidTransform, RotationMatrix
 from pydrake.multibody.math import SpatialVelocity
-from pydrake.multibody.plant import AddMultibodyPlant, MultibodyPlant, MultibodyPlantConfig
+from pydrake.multibody.plant import AddMultibodyPlant, MultibodyPlant
 from pydrake.systems.analysis import Simulator
 from pydrake.systems.framework import Diagram, DiagramBuilder
 from pydrake.systems.primitives import ConstantValueSource
 from pydrake.systems.sensors import CameraInfo, RgbdSensor
 
-from drake_manip import assets, objects
-from drake_manip.robots import DEFAULT_BASE_POSES, ArmModel, add_arm, offline_parser
-from drake_manip.scenario import BinConfig, PlantSettings, Scenario
+from drake_manip import objects
+from drake_manip.camera import Intrinsics, Workspace
+from drake_manip.cell import FINGER_JOINTS, add_cell_models, plant_config
+from drake_manip.planning import MotionPlanner, PrimitiveRequest
+from drake_manip.robots import ArmModel, offline_parser
+from drake_manip.scenario import BinConfig, Scenario
 from drake_manip.systems.arm_interface import arm_interface
 from drake_manip.systems.depth_noise import DepthNoise
-from drake_manip.systems.gripper import FINGER_GAINS, parallel_gripper_controller
+from drake_manip.systems.gripper import parallel_gripper_controller
 from drake_manip.systems.object_poses import ObjectPoses
+from drake_manip.systems.planner import PrimitivePlanner
 from drake_manip.systems.suction import SuctionCup, SuctionTarget
 
 RENDERER = "vtk"
-PALM_HEIGHT = 0.03
-FINGER_JOINTS = ("left_finger_joint", "right_finger_joint")  # the parallel gripper's, in parallel_gripper.sdf
 DROP_BOX_HEIGHT = 0.3  # taller than the pile of dropped objects, so none escapes over the walls
 
 
@@ -82,8 +84,6 @@ class Station:
             self.plant.GetJointByName(name, self.arm.model_instance).set_angle(plant_context, q)
         ee = self.scenario.end_effector
         if self.diagram.HasInputPort("primitive_request"):
-            from drake_manip.planning import PrimitiveRequest
-
             self.diagram.GetInputPort("primitive_request").FixValue(context, PrimitiveRequest("home"))
         else:
             self.diagram.GetInputPort("arm_command").FixValue(
@@ -138,15 +138,11 @@ class Station:
 
     def intrinsics(self):
         """The camera intrinsics as drake_manip.camera.Intrinsics (for the numpy image code)."""
-        from drake_manip.camera import Intrinsics
-
         c = self.camera_info
         return Intrinsics(c.width(), c.height(), c.focal_x(), c.focal_y(), c.center_x(), c.center_y())
 
     def heightmap_workspace(self):
         """The 0.448 m heightmap square (REFERENCE §6) centred on the scenario's workspace."""
-        from drake_manip.camera import Workspace
-
         ws = self.scenario.workspace
         center = (np.array(ws.bounds_min) + np.array(ws.bounds_max)) / 2
         size = 0.448
@@ -206,88 +202,6 @@ def camera_info(scenario: Scenario) -> CameraInfo:
     cx = c.cx if c.cx is not None else (c.width - 1) / 2.0
     cy = c.cy if c.cy is not None else (c.height - 1) / 2.0
     return CameraInfo(c.width, c.height, c.fx, c.fy, cx, cy)
-
-
-def add_end_effector(plant, parser, scenario: Scenario, arm: ArmModel):
-    ee = scenario.end_effector
-    if ee.type == "parallel_gripper":
-        sdf = assets.render(
-            "parallel_gripper.sdf",
-            palm_x=ee.finger_width + 0.02,
-            palm_y=ee.stroke + 2 * ee.finger_thickness + 0.02,
-            palm_height=PALM_HEIGHT,
-            palm_half_height=PALM_HEIGHT / 2,
-            finger_width=ee.finger_width,
-            finger_thickness=ee.finger_thickness,
-            finger_half_thickness=ee.finger_thickness / 2,
-            finger_length=ee.finger_length,
-            finger_center_z=PALM_HEIGHT + ee.finger_length / 2,
-            half_stroke=ee.stroke / 2,
-            max_force=ee.max_force,
-            pad_hydroelastic=(f"<drake:compliant_hydroelastic/><drake:hydroelastic_modulus>{ee.pad_modulus:g}"
-                              "</drake:hydroelastic_modulus>" if ee.pad_modulus > 0 else "<drake:rigid_hydroelastic/>"),
-            finger_kp=FINGER_GAINS[0],
-            finger_kd=FINGER_GAINS[1],
-            tcp_z=PALM_HEIGHT + ee.finger_length - 0.01,
-        )
-        base, tool = "palm", "tcp"
-    else:
-        sdf = assets.render("suction_cup.sdf", cup_radius=ee.cup_radius, cup_length=ee.cup_length,
-                            cup_half_length=ee.cup_length / 2)
-        base, tool = "cup", "tip"
-    (instance,) = parser.AddModelsFromString(sdf, "sdf")
-    if ee.type == "parallel_gripper" and ee.coupled_fingers:
-        plant.AddCouplerConstraint(*(plant.GetJointByName(j, instance) for j in FINGER_JOINTS), 1.0)
-    plant.WeldFrames(arm.tool_frame, plant.GetFrameByName(base, instance))
-    plant.set_gravity_enabled(instance, False)
-    return instance, plant.GetFrameByName(tool, instance)
-
-
-def add_fixtures(plant, parser, scenario: Scenario) -> dict[str, BinConfig]:
-    ws = scenario.workspace
-    sdf = assets.render("table.sdf", size_x=float(ws.table_size[0]), size_y=float(ws.table_size[1]))
-    (table,) = parser.AddModelsFromString(sdf, "sdf")
-    plant.WeldFrames(plant.world_frame(), plant.GetFrameByName("top", table),
-                     RigidTransform([*ws.table_center_xy, ws.table_height]))
-    bins = {b.name: b for b in ws.bins}
-    if ws.basket is not None:
-        bins[ws.basket.name] = ws.basket
-    for b in bins.values():
-        (instance,) = parser.AddModelsFromString(assets.bin_sdf(b.name, b.inner_size, b.wall), "sdf")
-        plant.WeldFrames(plant.world_frame(), plant.GetFrameByName("bin", instance),
-                         RigidTransform([*b.center_xy, ws.table_height + b.wall]))
-    return bins
-
-
-def arm_base_pose(scenario: Scenario) -> RigidTransform:
-    cfg = scenario.arm
-    X = DEFAULT_BASE_POSES[cfg.model]
-    if cfg.base_xyz is None and cfg.base_rpy_deg is None:
-        return X
-    rpy = RollPitchYaw(np.deg2rad(cfg.base_rpy_deg)) if cfg.base_rpy_deg is not None else X.rotation()
-    p = cfg.base_xyz if cfg.base_xyz is not None else X.translation()
-    return RigidTransform(rpy, p)
-
-
-def plant_config(settings: PlantSettings) -> MultibodyPlantConfig:
-    """The MultibodyPlantConfig of a scenario's plant settings (every cell diagram uses it)."""
-    return MultibodyPlantConfig(
-        time_step=settings.time_step,
-        discrete_contact_approximation=settings.contact_approximation,
-        contact_model=settings.contact_model,
-        contact_surface_representation=settings.contact_surface_representation,
-    )
-
-
-def add_cell_models(plant, scenario: Scenario):
-    """Parse the fixed part of a cell into `plant` (before Finalize): table, bins, arm, end
-    effector. Returns (arm, end-effector instance, tool frame T, bins by name)."""
-    parser = offline_parser(plant)
-    parser.package_map().AddPackageXml(str(assets.PACKAGE_XML))
-    bins = add_fixtures(plant, parser, scenario)
-    arm = add_arm(plant, scenario.arm.model, arm_base_pose(scenario), side=scenario.arm.side)
-    ee_instance, tool_frame = add_end_effector(plant, parser, scenario, arm)
-    return arm, ee_instance, tool_frame, bins
 
 
 def build_station(scenario: Scenario, *, with_planner: bool = False, grasp_detector=None,
@@ -401,9 +315,6 @@ def _open_command(scenario: Scenario) -> float:
 
 
 def _connect_planner(builder, scenario, arm, arm_io, ee_command, ee_state) -> None:
-    from drake_manip.planning import MotionPlanner
-    from drake_manip.systems.planner import PrimitivePlanner
-
     planner = builder.AddNamedSystem("planner", PrimitivePlanner(
         MotionPlanner(scenario), _initial_q(scenario, arm), _open_command(scenario)))
     builder.Connect(planner.GetOutputPort("arm_command"), arm_io.GetInputPort("arm_command"))

@@ -35,11 +35,12 @@ from pydrake.multibody.tree import SpatialInertia
 from pydrake.systems.framework import DiagramBuilder
 
 from drake_manip.calibration import CameraFit, Checkerboard, calibrate_camera, detect_corners, points_at, pose_error
-from drake_manip.planning import MotionPlanner
 from drake_manip.cache import cache_dir
+from drake_manip.cell import add_cell_models, plant_config
+from drake_manip.planning import MotionPlanner
 from drake_manip.robots import ArmModel
 from drake_manip.scenario import CameraConfig, Scenario, load_scenario, preset_names
-from drake_manip.station import add_camera, add_cell_models, camera_info, look_at, plant_config
+from drake_manip.station import add_camera, camera_info, look_at
 
 PLATE_THICKNESS = 0.003
 BOARD_OFFSET = 0.015  # face along z_T from the tool frame: the plate's back clears the fingertips by 2 mm
