@@ -9,13 +9,11 @@ detection costs per attempt relative to it.
 from __future__ import annotations
 
 import argparse
-import os
 import sys
 from pathlib import Path
 
 import numpy as np
 
-os.environ.setdefault("DRAKE_ALLOW_NETWORK", "none")
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
 from _report import write_report  # noqa: E402

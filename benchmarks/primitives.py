@@ -9,13 +9,11 @@ what contact with the clutter costs. Target on 2 cores: median <= 1.0 s wall per
 from __future__ import annotations
 
 import argparse
-import os
 import sys
 from pathlib import Path
 
 import numpy as np
 
-os.environ.setdefault("DRAKE_ALLOW_NETWORK", "none")
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
 from _report import write_report  # noqa: E402

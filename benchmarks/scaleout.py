@@ -27,7 +27,6 @@ import tempfile
 import time
 from pathlib import Path
 
-os.environ.setdefault("DRAKE_ALLOW_NETWORK", "none")
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
 from _report import write_report  # noqa: E402

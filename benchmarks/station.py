@@ -14,14 +14,12 @@ Targets on 2 cores: a settled 10-object scene at >= 5x real time; a 640x480 fram
 from __future__ import annotations
 
 import argparse
-import os
 import sys
 import time
 from pathlib import Path
 
 import numpy as np
 
-os.environ.setdefault("DRAKE_ALLOW_NETWORK", "none")
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
 from _report import write_report  # noqa: E402

@@ -8,12 +8,10 @@ from __future__ import annotations
 
 import argparse
 import gc
-import os
 import resource
 import sys
 from pathlib import Path
 
-os.environ.setdefault("DRAKE_ALLOW_NETWORK", "none")
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
 from _report import write_report  # noqa: E402

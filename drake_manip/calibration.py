@@ -1,4 +1,4 @@
-"""Hand-eye calibration math (REFERENCE §7): find a checkerboard's corners in an image, read their
+"""Hand-eye calibration math (dissertation, section 5.6.3): find a checkerboard's corners in an image, read their
 camera-frame points from the depth image, and fit the camera pose X_WC (and a depth scale) that
 maps them onto the corners' world positions, known from forward kinematics.
 

@@ -122,7 +122,7 @@ def _arch_pieces(width=0.075, height=0.05, depth=0.025, hole_radius=0.0175, segm
 
 
 def _toy_block_pieces(kind: str) -> list[_Piece]:
-    """Convex pieces of one toy block (about 5 cm scale, REFERENCE §6)."""
+    """Convex pieces of one toy block (about 5 cm scale, as in the dissertation)."""
     if kind == "triangle":
         side = 0.05  # equilateral, 2.5 cm thick
         profile = np.array([[-side / 2, 0.0], [side / 2, 0.0], [0.0, side * np.sqrt(3) / 2]])

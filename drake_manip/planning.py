@@ -4,7 +4,7 @@ A `MotionPlanner` owns a plant of the cell without its loose objects (fixtures, 
 effector), solves Drake `InverseKinematics` for top-down tool poses with yaw θ, and turns
 keyframes into smooth joint trajectories within the arm's velocity limits. Straight-line
 Cartesian segments (approach, push, retreat) are IK chains at short spacing, each seeded by the
-previous solution. Primitive geometry follows REFERENCE §6 (push 10 cm along θ; pick 3 cm below).
+previous solution. Primitive geometry follows the dissertation's chapter 6 (push 10 cm along θ; pick 3 cm below).
 """
 
 from __future__ import annotations

@@ -62,13 +62,13 @@ class EndEffectorConfig:
     pad_modulus: float = 0.0
     # A place eases the grip off over this many seconds before opening (0: opens at once). Opening
     # at once releases the squeeze in one go and kicked a cube placed on another 2-3 cm sideways,
-    # off the stack (results/diagnostics/stacking_oracle.py), so the RL cell eases off.
+    # off the stack, so the RL cell eases off.
     release_time: float = 0.0
     # The two fingers move as one (a coupler constraint, as a linkage-driven gripper like the
     # Robotiq 2F-140): an off-centre object is centred as they close, and easing off never pulls
     # it sideways. Independent fingers squeeze it where they meet it, and once the squeeze fades
     # below the force limit the farther finger drags it back to the centre (the fingers stood up
-    # to 5.7 mm off the tool axis in results/diagnostics/stacking_oracle.py --trace). Needs a
+    # to 5.7 mm off the tool axis while a place eased off). Needs a
     # SAP-based plant (contact_approximation sap, similar or lagged).
     coupled_fingers: bool = False
     cup_radius: float = 0.015
@@ -151,7 +151,7 @@ class PlantSettings:
     now and then shoots a light block squeezed between the fingers and its neighbours out at
     several m/s: over the same 30 greedy RoManNet clutter runs it ejected 26 blocks in 316 actions,
     "similar" (the other Hunt-Crossley approximation) 1 in 317 and "sap" 4 in 303, but "sap" also
-    pushed a cube 19 cm for a 10 cm push (`drake_manip.ejection`; results/diagnostics/ejection_rate*).
+    pushed a cube 19 cm for a 10 cm push (ejections: `drake_manip.ejection`).
     The RL cell uses "similar"; the grasping cells keep "lagged", with which their protocols were
     measured.
     """

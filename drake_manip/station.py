@@ -142,7 +142,7 @@ class Station:
         return Intrinsics(c.width(), c.height(), c.focal_x(), c.focal_y(), c.center_x(), c.center_y())
 
     def heightmap_workspace(self):
-        """The 0.448 m heightmap square (REFERENCE §6) centred on the scenario's workspace."""
+        """The dissertation's 0.448 m heightmap square centred on the scenario's workspace."""
         ws = self.scenario.workspace
         center = (np.array(ws.bounds_min) + np.array(ws.bounds_max)) / 2
         size = 0.448

@@ -1,9 +1,12 @@
-"""Shared test helpers."""
+"""Shared test helpers; no test may reach the network (set before any test imports pydrake)."""
 
 import importlib.util
+import os
 from pathlib import Path
 
 import pytest
+
+os.environ["DRAKE_ALLOW_NETWORK"] = "none"
 
 ROOT = Path(__file__).resolve().parents[1]
 

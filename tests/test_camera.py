@@ -1,9 +1,5 @@
 """Tests of drake_manip.camera on analytically rendered depth images (no Drake needed but for one check)."""
 
-import os
-
-os.environ["DRAKE_ALLOW_NETWORK"] = "none"
-
 import math
 
 import numpy as np

@@ -1,6 +1,9 @@
-"""The package's modules import each other without a circle, counting imports inside functions."""
+"""The package's modules import each other without a circle, counting imports inside functions,
+and each console command of pyproject.toml names a function."""
 
 import ast
+import importlib
+import tomllib
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -38,3 +41,11 @@ def test_no_import_cycles():
     for module in sorted(graph):
         if module not in state:
             visit(module, [module])
+
+
+def test_console_scripts_name_functions():
+    scripts = tomllib.loads((ROOT / "pyproject.toml").read_text())["project"]["scripts"]
+    assert {"drake-manip-clutter", "drake-manip-isolated", "drake-manip-calibration"} <= set(scripts)
+    for target in scripts.values():
+        module, function = target.split(":")
+        assert callable(getattr(importlib.import_module(module), function)), target

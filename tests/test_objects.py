@@ -2,13 +2,10 @@
 generator, settling drops on a table, and the drop box."""
 
 import hashlib
-import os
 import re
 import time
 from pathlib import Path
 from urllib.parse import urlparse
-
-os.environ["DRAKE_ALLOW_NETWORK"] = "none"
 
 import numpy as np
 import pytest

@@ -1,10 +1,6 @@
 """drake_manip.parallel: local processes and a local Ray cluster give the sequential results seed
 for seed, also when a worker dies mid-run after finishing its episode."""
 
-import os
-
-os.environ.setdefault("DRAKE_ALLOW_NETWORK", "none")
-
 import numpy as np
 import pytest
 

@@ -1,10 +1,6 @@
 """Primitives executed on real station diagrams: pick, push, place (stacking), suction, Baxter, and a
 pick whose arm cannot follow its path."""
 
-import os
-
-os.environ.setdefault("DRAKE_ALLOW_NETWORK", "none")
-
 import numpy as np
 import pytest
 from pydrake.math import RigidTransform, RotationMatrix

@@ -2,8 +2,6 @@
 
 import os
 
-os.environ["DRAKE_ALLOW_NETWORK"] = "none"  # before pydrake: nothing may need the network
-
 import numpy as np
 import pytest
 from pydrake.math import RigidTransform

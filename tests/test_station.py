@@ -1,9 +1,5 @@
 """System-level tests of the station: real Diagrams, real physics, real VTK rendering."""
 
-import os
-
-os.environ.setdefault("DRAKE_ALLOW_NETWORK", "none")
-
 import numpy as np
 import pytest
 from pydrake.math import RigidTransform

@@ -1,4 +1,4 @@
-"""Evaluate RoManNet weights on a task with the test protocol of REFERENCE §6.
+"""Evaluate RoManNet weights on a task with the dissertation's test protocol (chapter 6).
 
     python training/evaluate_romannet.py --weights runs/romannet_clutter/romannet.safetensors \
         --task clutter --runs 30 [--num-objects 30] [--case N] [--out results.json] [--card] \
@@ -21,20 +21,17 @@ from __future__ import annotations
 import argparse
 import functools
 import math
-import os
 from pathlib import Path
 
-os.environ.setdefault("DRAKE_ALLOW_NETWORK", "none")
+from drake_manip.envs.arrangements import NUM_CASES
+from drake_manip.envs.stacking import BlockStacking
+from drake_manip.evaluation.rl_metrics import SIMULATION_FAILED, EpisodeLog, summarize
+from drake_manip.live_results import read_resumable, sha256, write_json
+from drake_manip.parallel import add_arguments, check_backend, run_episodes
+from drake_manip.rl.evaluation import EvalSettings, run_test
+from drake_manip.rl.training import TASKS, append_card_section, card_path, command_line, metrics_table
 
-from drake_manip.envs.arrangements import NUM_CASES  # noqa: E402
-from drake_manip.envs.stacking import BlockStacking  # noqa: E402
-from drake_manip.evaluation.rl_metrics import SIMULATION_FAILED, EpisodeLog, summarize  # noqa: E402
-from drake_manip.live_results import read_resumable, sha256, write_json  # noqa: E402
-from drake_manip.parallel import add_arguments, check_backend, run_episodes  # noqa: E402
-from drake_manip.rl.evaluation import EvalSettings, run_test  # noqa: E402
-from drake_manip.rl.training import TASKS, append_card_section, card_path, command_line, metrics_table  # noqa: E402
-
-#: Test sizes per task when --num-objects is not given (REFERENCE §6: clutter tests on 30 objects).
+#: Test sizes per task when --num-objects is not given (the dissertation tests clutter removal on 30 objects).
 TEST_OBJECTS = {"clutter": 30, "stacking": 10, "suction": 10, "arrangements": 0}
 
 

@@ -9,7 +9,6 @@ from __future__ import annotations
 
 import argparse
 import json
-import os
 import sys
 
 from drake_manip.datasets.synthetic import SPLITS, SyntheticConfig, generate_dataset
@@ -48,7 +47,6 @@ def parse_args(argv=None) -> argparse.Namespace:
 
 
 def main(argv=None) -> int:
-    os.environ.setdefault("DRAKE_ALLOW_NETWORK", "none")
     args = parse_args(argv)
     config = SyntheticConfig(
         object_set=args.object_set, split=args.split, seed=args.seed, min_objects=args.min_objects,

@@ -1,4 +1,4 @@
-"""Train RoManNet / PAC-RoManNet on a multi-step task env (REFERENCE §6), headless.
+"""Train RoManNet / PAC-RoManNet on a multi-step task env (dissertation, chapter 6), headless.
 
     python training/train_romannet.py --task clutter --iterations 300 --out runs/romannet_clutter \
         [--resume] [--reward base|tp|tpg] [--exploration egreedy|lae] [--network romannet|pac] \
@@ -30,16 +30,13 @@ import dataclasses as dc
 import functools
 import importlib.util
 import json
-import os
 import sys
 from pathlib import Path
 
-os.environ.setdefault("DRAKE_ALLOW_NETWORK", "none")
-
-from drake_manip.checkpoint import load_checkpoint  # noqa: E402
-from drake_manip.parallel import RAY_HINT  # noqa: E402
-from drake_manip.rl.actors import SYNC_EVERY, ActorPool  # noqa: E402
-from drake_manip.rl.training import (  # noqa: E402
+from drake_manip.checkpoint import load_checkpoint
+from drake_manip.parallel import RAY_HINT
+from drake_manip.rl.actors import SYNC_EVERY, ActorPool
+from drake_manip.rl.training import (
     ANGLE_HEADS, BOOTSTRAPS, CHECKPOINT, EXPLORATIONS, NETWORKS, REWARDS, TASKS, RESUME_OVERRIDES, TrainConfig,
     Trainer, stored_config,
 )

@@ -1,4 +1,4 @@
-"""The 11 challenging arrangements (REFERENCE §6): clutter removal from hand-made layouts.
+"""The 11 challenging arrangements (dissertation, chapter 6): clutter removal from hand-made layouts.
 
 Each case is a data file `arrangements/case_NN.txt`, one object a line, `kind x y yaw [z]`:
 a toy block kind (objects.TOY_BLOCK_KINDS), its position in the workspace frame K (origin at the

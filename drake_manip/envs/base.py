@@ -30,7 +30,7 @@ An object the contact solve throws off mid-primitive (faster than `drake_manip.e
 which nothing in the cell reaches otherwise) is parked and out of play at once, as one that left
 the cell, before its state turns non-finite; `objects_ejected` counts them in the episode.
 
-Episode end (REFERENCE §6): the task is done (terminated), or `max_failed_attempts` (10)
+Episode end (dissertation, chapter 6): the task is done (terminated), or `max_failed_attempts` (10)
 unsuccessful primitives in a row, or `max_actions` primitives (both truncated); `info["done_reason"]`
 says which. The reward is `reward_fn(info)`, by default the baseline R = X (the success flag);
 task rewards such as TPG are computed from `info` by the learner.

@@ -1,4 +1,4 @@
-"""Dense clutter removal (REFERENCE §6): pick every object out of the workspace.
+"""Dense clutter removal (dissertation, chapter 6): pick every object out of the workspace.
 
 Random toy blocks (10 for training, 30 for testing: `num_objects`) are dropped into the drop box in
 the middle of the workspace, which is lifted away once they settle. A successful pick removes the

@@ -1,4 +1,4 @@
-"""Block stacking (REFERENCE §6): build a stack of `goal_height` cubes from 10 on the table.
+"""Block stacking (dissertation, chapter 6): build a stack of `goal_height` cubes from 10 on the table.
 
 Cubes (5 cm) are dropped at random over the workspace. Progress P is the stack height measured from
 the depth heightmap over the goal height (`stacking_progress`; a level counts only with a flat top
@@ -7,7 +7,7 @@ height grew, and a step that lowers it is flagged as a progress reversal. The
 task is done when the ground-truth stack (`stack_height` of the cubes not in the gripper) reaches
 the goal; `info` reports both heights. The cell's fingers are coupled (`coupled_fingers`): with
 independent fingers a scripted place on ground truth failed 10 of 51 times, the cube pulled
-sideways as the grip eased off (results/diagnostics/stacking_oracle.py --trace). The learner's
+sideways as the grip eased off (`tools/stacking_oracle.py --trace` shows it). The learner's
 places go on cubes only (`place_on_objects`), its picks and places keep `candidate_inset`
 inside a cube's outline, and its picks turn square to the cube's faces (`align_picks`).
 """
@@ -61,18 +61,14 @@ class BlockStacking(PrimitiveEnv):
     #: pick anywhere on a cube can hold it off the tool's axis along the jaws, and a place anywhere
     #: on a top can leave it over an edge: with 15 mm (10 mm off centre) a learner's greedy places
     #: failed from about 12 mm off the top cube's centre, and its snapshot 1,000 completed none of
-    #: 5 test runs; with 20 mm, 26 of 30 at 70.8 % action efficiency
-    #: (results/diagnostics/stacking_learner_inset_it1000_places_trace.txt,
-    #: results/romannet_stacking_inset/eval_it1000_goal4_*).
+    #: 5 test runs; with 20 mm, 26 of 30 at 70.8 % action efficiency.
     candidate_inset = 0.4 * BLOCK_SIZE
     #: Picks turn to the nearer angle square to the cube's faces seen in depth (`face_yaw`) instead of
     #: taking the learner's. The finger pads do not square a cube gripped askew, and a cube held askew
     #: knocks the column it is released on: a scripted policy picking 22.5° off the yaw failed 3 of 44
-    #: places, one square to it 1 of 103, one placing 22.5° off 0 of 33
-    #: (results/diagnostics/stacking_oracle_goal4_*angle_offset22.5.txt); the shipped stacking weights
-    #: went from 81.9 to 87.6 % action efficiency on the 30 test scenes with aligned picks
-    #: (results/romannet_stacking_inset20/eval_it2000_goal4_30runs*.json). The keyword `align_picks`
-    #: of `__init__` sets it for one env.
+    #: places, one square to it 1 of 103, one placing 22.5° off 0 of 33; the shipped stacking weights
+    #: went from 81.9 to 87.6 % action efficiency on the 30 test scenes with aligned picks. The
+    #: keyword `align_picks` of `__init__` sets it for one env.
     align_picks = True
 
     def __init__(self, goal_height: int = 4, num_cubes: int = 10, *, scenario: str | Scenario = "rl_cell",

@@ -1,4 +1,4 @@
-"""Mixed-item bin picking with suction (REFERENCE §6): move every object from one bin to the other.
+"""Mixed-item bin picking with suction (dissertation, chapter 6): move every object from one bin to the other.
 
 The suction cell's bins[0] starts as the source bin and bins[1] as the destination. There are two
 heightmap workspaces, each the station's 0.448 m square recentred on a bin, heights measured from

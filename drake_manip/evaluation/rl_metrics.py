@@ -1,9 +1,9 @@
-"""Metrics of the multi-step tasks (REFERENCE §6): completion rate, pick success, action efficiency.
+"""Metrics of the multi-step tasks (dissertation, chapter 6): completion rate, pick success, action efficiency.
 
 An episode (a test run) is an :class:`EpisodeLog`: the primitive and success flag X of every step,
 why it ended, and its ideal number of actions. Over a set of runs:
 
-- completion rate: the fraction of runs that finished the task. REFERENCE §6 counts a run as
+- completion rate: the fraction of runs that finished the task. The dissertation counts a run as
   complete unless it ended with 10 consecutive failed attempts; our envs also cap the number of
   actions, and a run stopped by that cap did not finish the task either, so only runs whose env
   said ``task_done`` count as complete;

@@ -83,8 +83,7 @@ def stack_height_from_depth(depth_heightmap: np.ndarray, block_size: float, cell
     block bridging two others, or one on such a bridge, is not a column (:func:`stack_columns`),
     though its top is as flat. A side the heightmap's edge cuts off counts as clear: a column by
     the edge with a neighbour across from it read 1 while it stood 4 high, and a bridge's support
-    beyond the edge would be out of the workspace
-    (results/diagnostics/depth_rule_agreement_session19.txt).
+    beyond the edge would be out of the workspace.
     """
     heights, levels, flat = flat_levels(depth_heightmap, block_size)
     min_cells = face_fraction * (block_size / cell_size) ** 2

@@ -2,7 +2,7 @@
 
 Input ``B×n×224×224`` (channel order of our pipeline: depth, then R, G, B), output four maps of
 ``B×1×224×224``: grasp quality Q, cos 2Θ, sin 2Θ and the opening width normalised by
-:data:`drake_manip.grasp.WIDTH_SCALE`. The layers follow REFERENCE §2 exactly: with k = 32 filters
+:data:`drake_manip.grasp.WIDTH_SCALE`. The layers follow the dissertation's GR-ConvNet exactly: with k = 32 filters
 and n = 4 inputs the network has 1,900,900 parameters. v1 uses ReLU and no dropout; v2 uses Mish
 everywhere and dropout before each of the four heads.
 """

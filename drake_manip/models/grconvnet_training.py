@@ -1,4 +1,4 @@
-"""Training and evaluation of GR-ConvNet on grasp datasets (REFERENCE §2–§3).
+"""Training and evaluation of GR-ConvNet on grasp datasets (dissertation, chapter 5).
 
 Samples are cropped to the camera's workspace square and resized to 224², exactly as the grasp
 detector sees them at run time, with random rotation and zoom during training. Recipes: v1 with

@@ -128,7 +128,7 @@ def half_turn_average(network, x: torch.Tensor, maps: np.ndarray) -> np.ndarray:
     """``maps`` (B×4×H×W, ``network``'s raw maps of ``x``) averaged with its maps of ``x`` turned 180°,
     mapped back. A grasp and its half turn are the same grasp (Θ is defined modulo π), so Q, cos 2Θ,
     sin 2Θ and W compare cell for cell; the average cancels a network's one-sided bias, as a long
-    box's grasp drifting towards one end (results/diagnostics/box_q_profile.py)."""
+    box's grasp drifting towards one end."""
     turned = torch.cat(network(torch.flip(x, (2, 3))), dim=1).float().cpu().numpy()
     return 0.5 * (maps + turned[..., ::-1, ::-1])
 

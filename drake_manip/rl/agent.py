@@ -1,4 +1,4 @@
-"""RoManNet's learner (REFERENCE §6): acting with an explorer, and one SGD step on a replay batch.
+"""RoManNet's learner (dissertation, chapter 6): acting with an explorer, and one SGD step on a replay batch.
 
 Target, ``E = R(s_t+1, a_t) + η·γ·R(s_t+2, a_t+1)``, γ = 0.5, η = 1 only when the current reward is
 positive (and the episode went on). The next reward is unknown when a transition is learned, so it

@@ -1,4 +1,4 @@
-"""RoManNet's test protocol (REFERENCE §6) as one run per key, for `drake_manip.parallel`.
+"""RoManNet's test protocol (dissertation, chapter 6) as one run per key, for `drake_manip.parallel`.
 
 A test run is a pure function of its settings and key (case, run): it builds its own env, loads
 the weights afresh (no learning carries over between runs) and acts greedily from the scene of
@@ -19,7 +19,9 @@ from drake_manip.evaluation.rl_metrics import EpisodeLog
 from drake_manip.models.romannet import load_romannet
 from drake_manip.models.weights import read_safetensors
 from drake_manip.rl.agent import Agent
-from drake_manip.rl.training import REWARDS, EVAL_STREAM, episode_seed, make_env, reward_spread, run_greedy_episode
+from drake_manip.rl.training import (
+    REWARDS, EVAL_STREAM, episode_seed, make_task_env, reward_spread, run_greedy_episode,
+)
 
 
 @dc.dataclass(frozen=True)
@@ -46,9 +48,10 @@ def run_test(settings: EvalSettings, key: tuple[int | None, int]) -> EpisodeLog:
     """Test run `key[1]` of arrangements case `key[0]` (None for the other tasks)."""
     case, run = key
     torch.set_num_threads(settings.threads)  # in every process alike: the greedy argmax must not depend on it
-    env = make_env(settings.task, num_objects=settings.num_objects, object_set=settings.object_set, case=case or 1,
-                   goal_height=settings.goal_height, max_actions=settings.max_actions, object_seed=settings.seed,
-                   candidate_inset=settings.candidate_inset, align_picks=settings.align_picks)
+    env = make_task_env(settings.task, num_objects=settings.num_objects, object_set=settings.object_set,
+                        case=case or 1, goal_height=settings.goal_height, max_actions=settings.max_actions,
+                        object_seed=settings.seed, candidate_inset=settings.candidate_inset,
+                        align_picks=settings.align_picks)
     try:
         reward = training_reward(settings.weights)
         agent = Agent(load_romannet(settings.weights, settings.device), settings.device, spread=reward_spread(reward))

@@ -1,4 +1,4 @@
-"""Exploration schedules for RoManNet (REFERENCE §6): loss-adjusted exploration (LAE) and ε-greedy.
+"""Exploration schedules for RoManNet (dissertation, chapter 6): loss-adjusted exploration (LAE) and ε-greedy.
 
 Both share one interface: ``explore(rng)`` draws ξ ~ U[0, 1) from the caller's numpy Generator
 (exactly one draw, so runs are reproducible) and says whether to explore (ξ < rate): pick an

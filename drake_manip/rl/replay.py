@@ -1,5 +1,5 @@
 """Prioritized experience replay with stochastic rank-based sampling (Schaul et al. 2016), as
-RoManNet's learner uses it (REFERENCE §6).
+RoManNet's learner uses it (dissertation, chapter 6).
 
 Priority is |TD error|; an item of rank r (1 = largest priority) is drawn with probability
 ``P(r) = r^−α / Σ_k k^−α``. A batch of n is drawn stratified: the cumulative distribution is split
@@ -14,8 +14,7 @@ actions as packed bits (19 kB per 224×224 transition). ``state_dict()`` holds o
 numpy arrays, so :meth:`RankBasedReplay.save` writes a plain ``.npz`` loaded with
 ``allow_pickle=False``, deflate-compressed: heightmaps of a table with a few blocks shrink about
 30-fold (ClutterRemoval heightmaps, measured before the candidates were stored: 502 kB per
-transition raw, 17.6 kB compressed, 2.4 ms per transition to write;
-`results/diagnostics/replay_checkpoint_size.py`), so a 2,450-transition
+transition raw, 17.6 kB compressed, 2.4 ms per transition to write), so a 2,450-transition
 checkpoint is tens of MB, not 1.2 GB.
 """
 

@@ -1,4 +1,4 @@
-"""Rewards for RoManNet (REFERENCE §6): the task-progress-based Gaussian (TPG) reward and the
+"""Rewards for RoManNet (dissertation, chapter 6): the task-progress-based Gaussian (TPG) reward and the
 baseline ``R = X``.
 
 ``R_tp = W(Φ)·X·P``: W = 0.2 for push and 1 for pick and place, X = 1 when the primitive succeeded

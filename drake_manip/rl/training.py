@@ -1,4 +1,4 @@
-"""RoManNet's training loop (REFERENCE §6) over the task envs, with checkpoints that resume exactly.
+"""RoManNet's training loop (dissertation, chapter 6) over the task envs, with checkpoints that resume exactly.
 
 One iteration is one primitive in the env and one SGD step: choose an action (the explorer's draw,
 else the greedy argmax), execute it, compute the reward, store the transition, sample a batch from
@@ -54,12 +54,13 @@ import sys
 from pathlib import Path
 from typing import Iterator, Mapping
 
+import gymnasium
 import numpy as np
 import torch
 from scipy import ndimage
 
 from drake_manip.checkpoint import load_checkpoint, save_checkpoint
-from drake_manip.envs import BlockStacking, ChallengingArrangements, ClutterRemoval, PrimitiveEnv, SuctionBinPicking
+from drake_manip.envs import TASK_IDS, PrimitiveEnv
 from drake_manip.envs.base import FREE_HEIGHT
 from drake_manip.evaluation.rl_metrics import SIMULATION_FAILED, EpisodeLog, ideal_actions, learning_curve, summarize
 from drake_manip.models.romannet import PRIMITIVES, RoManNet, angle_bin, save_romannet
@@ -68,7 +69,7 @@ from drake_manip.rl.exploration import EpsilonGreedy, LossAdjustedExploration
 from drake_manip.rl.replay import RankBasedReplay, Transition
 from drake_manip.rl.reward import GaussianSpread, Outcome, baseline_reward, tpg_reward
 
-TASKS = ("clutter", "arrangements", "stacking", "suction")
+TASKS = tuple(TASK_IDS)
 REWARDS = ("base", "tp", "tpg")
 EXPLORATIONS = ("egreedy", "lae")
 NETWORKS = ("romannet", "pac")
@@ -155,25 +156,26 @@ def stored_config(config: Mapping[str, object]) -> TrainConfig:
     return TrainConfig(**{**LEGACY_CONFIG, **config})
 
 
-def make_env(task: str, *, num_objects: int = 10, object_set: str | None = None, case: int = 1,
-             goal_height: int = 4, max_actions: int | None = None, object_seed: int = 0,
-             candidate_inset: float | None = None, align_picks: bool | None = None) -> PrimitiveEnv:
-    """The env of a task (see :data:`TASKS`) with the given size settings; `candidate_inset` None
-    keeps the env's (see :attr:`PrimitiveEnv.candidate_inset`); `align_picks` is stacking's
-    (:attr:`BlockStacking.align_picks`; None keeps the env's)."""
+def make_task_env(task: str, *, num_objects: int = 10, object_set: str | None = None, case: int = 1,
+                  goal_height: int = 4, max_actions: int | None = None, object_seed: int = 0,
+                  candidate_inset: float | None = None, align_picks: bool | None = None) -> PrimitiveEnv:
+    """`gymnasium.make` of a task's registered env (:data:`TASK_IDS`), the settings passed as that
+    env's keywords (None keeps the env's `candidate_inset` / `align_picks`); unwrapped, because
+    training and evaluation read the env's attributes."""
+    if task not in TASK_IDS:
+        raise ValueError(f"unknown task {task!r}; expected one of {TASKS}")
     if align_picks and task != "stacking":
         raise ValueError(f"align_picks is a stacking setting, not one of task {task!r}")
-    common = {"max_actions": max_actions, "candidate_inset": candidate_inset}
-    objects = {} if object_set is None else {"object_set": object_set}
-    if task == "clutter":
-        return ClutterRemoval(num_objects, object_seed=object_seed, **common, **objects)
-    if task == "arrangements":
-        return ChallengingArrangements(case, **common)
-    if task == "stacking":
-        return BlockStacking(goal_height, num_objects, align_picks=align_picks, **common)
-    if task == "suction":
-        return SuctionBinPicking(num_objects, object_seed=object_seed, **common, **objects)
-    raise ValueError(f"unknown task {task!r}; expected one of {TASKS}")
+    kwargs = {"max_actions": max_actions, "candidate_inset": candidate_inset}
+    if task in ("clutter", "suction"):
+        kwargs |= {"num_objects": num_objects, "object_seed": object_seed}
+        if object_set is not None:
+            kwargs["object_set"] = object_set
+    elif task == "arrangements":
+        kwargs["case"] = case
+    else:
+        kwargs |= {"goal_height": goal_height, "num_cubes": num_objects, "align_picks": align_picks}
+    return gymnasium.make(TASK_IDS[task], disable_env_checker=True, **kwargs).unwrapped
 
 
 def episode_ideal(task: str, env: PrimitiveEnv, reset_info: dict) -> int:
@@ -324,9 +326,9 @@ def run_greedy_episode(env: PrimitiveEnv, agent: Agent, task: str, seed: int, *,
 # ---- acting ----------------------------------------------------------------------------------
 def config_env(config: TrainConfig) -> PrimitiveEnv:
     """The env a training run steps: the task and sizes of `config`, objects seeded by its seed."""
-    return make_env(config.task, num_objects=config.num_objects, object_set=config.object_set, case=config.case,
-                    goal_height=config.goal_height, max_actions=config.max_actions, object_seed=config.seed,
-                    candidate_inset=config.candidate_inset, align_picks=config.align_picks)
+    return make_task_env(config.task, num_objects=config.num_objects, object_set=config.object_set,
+                         case=config.case, goal_height=config.goal_height, max_actions=config.max_actions, object_seed=config.seed,
+                         candidate_inset=config.candidate_inset, align_picks=config.align_picks)
 
 
 def config_agent(config: TrainConfig, env: PrimitiveEnv, device: str | None = None) -> Agent:

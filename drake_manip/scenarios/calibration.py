@@ -1,4 +1,4 @@
-"""Hand-eye calibration of the cell's camera with a checkerboard on the tool (REFERENCE §7).
+"""Hand-eye calibration of the cell's camera with a checkerboard on the tool (dissertation, section 5.6.3).
 
 `python -m drake_manip.scenarios.calibration` welds a checkerboard plate onto the end effector,
 just beyond the fingertips and facing along the approach axis z_T, and turns the tool to point up
@@ -336,6 +336,13 @@ def main(argv: list[str] | None = None) -> dict:
     print(f"targets <= {TARGET_TRANSLATION_MM} mm, <= {TARGET_ROTATION_DEG} deg: {'met' if met else 'MISSED'}")
     print(f"calibration written to {args.out / 'calibration.json'}")
     return summary
+
+
+
+def cli() -> None:
+    """Console entry point (pyproject.toml): `main` for its effect, since sys.exit would print
+    the results it returns."""
+    main()
 
 
 if __name__ == "__main__":

@@ -15,5 +15,12 @@ def main(argv: list[str] | None = None) -> dict:
     return run_protocol(args, name="clutter", objects_per_run=args.objects, clutter=True)
 
 
+
+def cli() -> None:
+    """Console entry point (pyproject.toml): `main` for its effect, since sys.exit would print
+    the results it returns."""
+    main()
+
+
 if __name__ == "__main__":
     main()

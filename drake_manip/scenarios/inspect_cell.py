@@ -78,5 +78,12 @@ def main(argv: list[str] | None = None) -> dict:
     return summary
 
 
+
+def cli() -> None:
+    """Console entry point (pyproject.toml): `main` for its effect, since sys.exit would print
+    the results it returns."""
+    main()
+
+
 if __name__ == "__main__":
     main()

@@ -13,5 +13,12 @@ def main(argv: list[str] | None = None) -> dict:
     return run_protocol(args, name="isolated", objects_per_run=1, clutter=False)
 
 
+
+def cli() -> None:
+    """Console entry point (pyproject.toml): `main` for its effect, since sys.exit would print
+    the results it returns."""
+    main()
+
+
 if __name__ == "__main__":
     main()

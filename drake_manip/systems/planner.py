@@ -14,9 +14,8 @@ from drake_manip.planning import MotionPlanner, Phase, PlanningError, PrimitiveR
 UPDATE_PERIOD = 0.01
 GRASP_MIN_WIDTH = 0.004
 #: rad: a joint this far from where its phase ends, when the phase ends, did not follow the path:
-#: in 2 greedy stacking episodes phases ended within 0.042 rad
-#: (results/diagnostics/planner_tracking_error_stacking_seed0_2episodes.txt), and the pick that
-#: stalled 17 cm above a cube 0.25 rad short (results/diagnostics/stacking_pick_angle_probe_seed2_run12.txt).
+#: in 2 greedy stacking episodes phases ended within 0.042 rad, and the pick that stalled 17 cm
+#: above a cube ended 0.25 rad short.
 OFF_PATH = 0.1
 
 

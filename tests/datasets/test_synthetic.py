@@ -2,9 +2,6 @@
 the stroke, determinism, disjoint held-out object seeds, and one physical check through the CLI."""
 
 import json
-import os
-
-os.environ["DRAKE_ALLOW_NETWORK"] = "none"
 
 import numpy as np
 import pytest

@@ -1,10 +1,6 @@
 """The 11 challenging arrangements: the case files hold the dissertation's object counts, and every
 case settles where it was authored, with nothing sunk into another block or thrown away."""
 
-import os
-
-os.environ.setdefault("DRAKE_ALLOW_NETWORK", "none")
-
 import numpy as np
 import pytest
 

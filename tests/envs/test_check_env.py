@@ -3,10 +3,6 @@
 Made through the registry so that check_env also renders and closes fresh copies from the spec.
 """
 
-import os
-
-os.environ.setdefault("DRAKE_ALLOW_NETWORK", "none")
-
 import gymnasium
 from gymnasium.utils.env_checker import check_env
 

@@ -2,10 +2,6 @@
 change nothing, seeds make resets repeatable, ten failures in a row end an episode, an object
 thrown faster than the ejection limit is taken out of play."""
 
-import os
-
-os.environ.setdefault("DRAKE_ALLOW_NETWORK", "none")
-
 import numpy as np
 import pytest
 from pydrake.multibody.math import SpatialVelocity

@@ -2,10 +2,6 @@
 reports progress 2/3, taking it off again is a progress reversal, and the goal ends the episode; an
 aligned pick turns square to the cube it sees in depth."""
 
-import os
-
-os.environ.setdefault("DRAKE_ALLOW_NETWORK", "none")
-
 import numpy as np
 import pytest
 

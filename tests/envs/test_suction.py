@@ -1,10 +1,6 @@
 """SuctionBinPicking on the suction cell with one object: a pick from the source bin and a place
 into the destination bin move it, and the emptied source makes the bins swap roles."""
 
-import os
-
-os.environ.setdefault("DRAKE_ALLOW_NETWORK", "none")
-
 import numpy as np
 
 from drake_manip.envs import SuctionBinPicking

@@ -1,4 +1,4 @@
-"""RL task metrics (REFERENCE §6) on hand-made episode logs, against hand-computed values."""
+"""RL task metrics (dissertation, chapter 6) on hand-made episode logs, against hand-computed values."""
 
 import math
 

@@ -1,4 +1,4 @@
-"""Tests of the GR-ConvNet architecture (REFERENCE §2) and its loss."""
+"""Tests of the GR-ConvNet architecture (dissertation, chapter 5) and its loss."""
 
 import pytest
 import torch

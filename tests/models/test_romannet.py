@@ -1,4 +1,4 @@
-"""Tests of RoManNet / PAC-RoManNet (REFERENCE §6): maps, angle encoding, argmax action, weights."""
+"""Tests of RoManNet / PAC-RoManNet (dissertation, chapter 6): maps, angle encoding, argmax action, weights."""
 
 import math
 

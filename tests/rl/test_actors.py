@@ -2,10 +2,6 @@
 the learner, which checkpoints; the run then resumes from that checkpoint with actors again
 (through the CLI) and without them."""
 
-import os
-
-os.environ.setdefault("DRAKE_ALLOW_NETWORK", "none")
-
 import pytest
 
 from drake_manip.checkpoint import load_checkpoint

@@ -1,4 +1,4 @@
-"""Tests of RoManNet's learner (REFERENCE §6): target, gradients, acting, learning, state."""
+"""Tests of RoManNet's learner (dissertation, chapter 6): target, gradients, acting, learning, state."""
 
 import copy
 import math

@@ -1,4 +1,4 @@
-"""Tests of loss-adjusted exploration and ε-greedy (REFERENCE §6)."""
+"""Tests of loss-adjusted exploration and ε-greedy (dissertation, chapter 6)."""
 
 import math
 

@@ -1,4 +1,4 @@
-"""Tests of the rank-based prioritized replay (REFERENCE §6): sampling, weights, storage, state."""
+"""Tests of the rank-based prioritized replay (dissertation, chapter 6): sampling, weights, storage, state."""
 
 import dataclasses as dc
 

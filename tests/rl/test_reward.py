@@ -1,4 +1,4 @@
-"""Tests of the TPG and baseline rewards (REFERENCE §6)."""
+"""Tests of the TPG and baseline rewards (dissertation, chapter 6)."""
 
 import math
 

@@ -4,10 +4,7 @@ exact restoration of the learner and RNG state on resume, and the helpers of one
 import copy
 import dataclasses as dc
 import math
-import os
 import shutil
-
-os.environ.setdefault("DRAKE_ALLOW_NETWORK", "none")
 
 import numpy as np
 import pytest
@@ -18,7 +15,7 @@ from drake_manip.checkpoint import load_checkpoint
 from drake_manip.models.romannet import PRIMITIVES, load_romannet
 from drake_manip.rl.training import (
     CHECKPOINT, CURVE_CSV, CURVE_PNG, WEIGHTS, TrainConfig, Trainer, candidate_mask, card_path, config_env,
-    episode_seed, failed_action_mask, make_env, progress_reference, step_reward, stored_config,
+    episode_seed, failed_action_mask, make_task_env, progress_reference, step_reward, stored_config,
 )
 
 TINY = TrainConfig(num_objects=2, object_set="cubes", channels=8, blocks=1, batch_size=2, replay_capacity=64,
@@ -266,7 +263,7 @@ def test_aligned_picks_are_a_stacking_setting_and_runs_saved_before_it_took_the_
     with pytest.raises(ValueError, match="align_picks is a stacking setting, not one of task 'clutter'"):
         dc.replace(TINY, align_picks=True)
     with pytest.raises(ValueError, match="align_picks is a stacking setting"):
-        make_env("suction", align_picks=True)
+        make_task_env("suction", align_picks=True)
     assert stored_config(dc.asdict(TINY) | {"align_picks": None}).align_picks is None
     legacy = {k: v for k, v in dc.asdict(dc.replace(TINY, task="stacking")).items() if k != "align_picks"}
     assert stored_config(legacy).align_picks is False

@@ -1,10 +1,6 @@
 """System tests of the hand-eye calibration scenario: a real diagram with the board on the tool,
 VTK rendering, IK-placed arm (no dynamics)."""
 
-import os
-
-os.environ.setdefault("DRAKE_ALLOW_NETWORK", "none")
-
 import json
 
 import numpy as np

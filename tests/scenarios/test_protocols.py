@@ -1,10 +1,6 @@
 """The clutter protocol end to end with the baseline policy: a short run writes a valid
 results.json, and spreading it over worker processes changes no attempt."""
 
-import os
-
-os.environ.setdefault("DRAKE_ALLOW_NETWORK", "none")
-
 import json
 import sys
 

@@ -1,9 +1,5 @@
 """GraspDetectorSystem with the shipped GR-ConvNet weights on a rendered grasping cell with one box."""
 
-import os
-
-os.environ["DRAKE_ALLOW_NETWORK"] = "none"
-
 import math
 
 import numpy as np

@@ -1,9 +1,5 @@
 """HeightmapSystem in a real diagram: plant, scene graph, VTK renderer and RgbdSensor, no mocks."""
 
-import os
-
-os.environ["DRAKE_ALLOW_NETWORK"] = "none"
-
 import math
 from types import SimpleNamespace
 

@@ -22,7 +22,6 @@ from drake_manip.checkpoint import load_checkpoint
 ROOT = Path(__file__).resolve().parents[2]
 TINY = ["--task", "clutter", "--num-objects", "2", "--object-set", "cubes", "--channels", "8", "--blocks", "1",
         "--batch-size", "2", "--replay-capacity", "64", "--curve-window", "4"]
-ENV = {**os.environ, "DRAKE_ALLOW_NETWORK": "none"}
 
 
 def _checkpoint_iteration(out: Path) -> int:
@@ -34,7 +33,7 @@ def killed_and_resumed(tmp_path_factory, script):
     out = tmp_path_factory.mktemp("cli") / "run"
     proc = subprocess.Popen([sys.executable, str(ROOT / "training" / "train_romannet.py"), "--out", str(out),
                              "--iterations", "40", "--checkpoint-every", "1", "--no-progress", *TINY],
-                            env=ENV, cwd=ROOT, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
+                            cwd=ROOT, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
     deadline = time.monotonic() + 90
     while _checkpoint_iteration(out) < 1:
         assert proc.poll() is None, proc.stderr.read()

@@ -2,9 +2,6 @@
 that resumes, exported weights with a model card, metrics JSON and the PNG grid."""
 
 import json
-import os
-
-os.environ["DRAKE_ALLOW_NETWORK"] = "none"
 
 import pytest
 
