@@ -103,8 +103,8 @@ class TrainConfig:
     ``angle_exploration`` the probability of a drawn θ on a greedy action (module docstring);
     ``angle_head`` "regression" (the dissertation's angle map) or "bins" (a Q map per angle bin);
     ``bootstrap`` the actions of s_t+1 whose max Q the target takes: "candidates" (those
-    :func:`candidate_mask` allows there) or "all" (every action of the three maps, as runs before
-    session 18 did); ``candidate_inset`` (m) None keeps the env's (:attr:`PrimitiveEnv.candidate_inset`);
+    :func:`candidate_mask` allows there) or "all" (every action of the three maps, as runs saved before
+    1569c47 did); ``candidate_inset`` (m) None keeps the env's (:attr:`PrimitiveEnv.candidate_inset`);
     ``align_picks`` None keeps stacking's (:attr:`BlockStacking.align_picks`).
     """
 
@@ -487,7 +487,7 @@ class Trainer:
     Seeds torch's global RNG with the config's seed (the nets' initial weights). `device` None uses
     CUDA when present; `threads` sets torch's CPU threads (1: on shared cores, thread contention
     costs more than it gives). `command` is recorded in the model card, after those of the run's
-    earlier sessions when resumed.
+    earlier invocations when resumed.
     """
 
     HISTORY = ("primitive", "success", "reward", "loss", "td_loss", "exploration_rate", "explored", "completed_ideal")

@@ -23,6 +23,8 @@ def test_shipped_weights_load_and_their_card_names_their_digest(path):
     card = path.with_suffix(".md")
     assert card.is_file(), f"{path.name} has no model card {card.name}"
     assert sha256(path) in card.read_text(), f"{card.name} does not name the SHA-256 of {path.name}"
+    for outside in ("results/", "tools/", "diagnostics"):  # a card travels with the wheel, these do not
+        assert outside not in card.read_text(), f"{card.name} cites {outside!r}, which is not installed"
     LOADERS[weights.read_safetensors(path)[0]["format"]](path)
 
 

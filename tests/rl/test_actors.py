@@ -51,7 +51,7 @@ def test_an_actor_run_resumes_with_actors_and_without(actor_run, script):
     state = load_checkpoint(out / CHECKPOINT)
     assert state["iteration"] == 6 and len(state["history"]["success"]) == 6
     assert state["episodes_started"] > trainer.episodes_started  # the resumed actors began new episodes
-    assert len(state["commands"]) == 2  # the first session's command, then the resume's
+    assert len(state["commands"]) == 2  # the first invocation's command, then the resume's
     alone = Trainer.resume(out, command="pytest")
     try:
         alone.run(7, checkpoint_every=7, progress=False)

@@ -148,7 +148,7 @@ def test_next_candidates_round_trip_and_default_to_every_action(tmp_path):
 
 
 def test_a_buffer_saved_without_next_candidates_loads_with_every_action(tmp_path):
-    """Replay files of runs before session 18 have no next_candidates: their targets took every action."""
+    """Replay files saved before next-state candidates were stored (1569c47) have none: their targets took every action."""
     buffer = RankBasedReplay(2, shape=SHAPE)
     buffer.add(dc.replace(_transition(0), next_candidates=np.zeros((3, *SHAPE), bool)))
     state = {k: v for k, v in buffer.state_dict().items() if k != "data/next_candidates"}

@@ -96,7 +96,7 @@ def test_resume_restores_learner_replay_and_rng_state_exactly(runs):
     _assert_same(restored["replay"], at_3["replay"], "replay")
     assert state["iteration"] == 3 and restored["replay"]["size"] == 3
     assert state["agent"]["optimizer"]["state"]  # momentum buffers came back too
-    assert state["commands"] == ["pytest", "pytest"]  # the first session's command, then the resume's
+    assert state["commands"] == ["pytest", "pytest"]  # the first invocation's command, then the resume's
 
 
 def test_resumed_run_chooses_the_same_next_action_as_the_uninterrupted_one(runs):
