@@ -86,6 +86,7 @@ def _on_ray(tmp_path):
     return isolated.main([*ISOLATED, "--workers", "2", "--ray-address", "local", "--out", str(tmp_path)])
 
 
+@pytest.mark.slow
 def test_ray_cluster_of_two_workers_reproduces_the_sequential_metrics(ray_cluster, sequential, tmp_path):
     ray_cluster.touch()
     results = _on_ray(tmp_path)
@@ -93,6 +94,7 @@ def test_ray_cluster_of_two_workers_reproduces_the_sequential_metrics(ray_cluste
     assert results["summary"]["baseline"]["pick_success_rate"] == sequential["summary"]["baseline"]["pick_success_rate"]
 
 
+@pytest.mark.slow
 def test_ray_worker_killed_mid_run_still_gives_complete_unduplicated_results(ray_cluster, sequential, tmp_path):
     ray_cluster.unlink(missing_ok=True)
     results = _on_ray(tmp_path)

@@ -169,6 +169,7 @@ def test_grasps_are_local_peaks_above_threshold_best_first():
     assert prediction.best_grasp().quality == pytest.approx(0.9)
 
 
+@pytest.mark.slow
 def test_overfit_one_sample_finds_the_grasp():
     """GR-ConvNet (k = 8) fitted to one scene puts its best grasp on the labelled rectangle."""
     torch.manual_seed(0)

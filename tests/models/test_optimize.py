@@ -149,6 +149,7 @@ def test_bf16_backend_matches_eager_to_bfloat16_precision(x):
     assert (out - reference).abs().max() < 2e-2 * reference.abs().max()
 
 
+@pytest.mark.slow
 def test_compiled_backend_matches_eager(x):
     """torch.compile (v2 only: one compilation takes most of this file's time)."""
     model = trained_like(2)

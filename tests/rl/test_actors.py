@@ -34,6 +34,7 @@ def actor_run(ray_cluster, tmp_path_factory):
     return out, trainer, summary
 
 
+@pytest.mark.slow
 def test_two_actors_feed_the_learner_one_update_per_transition(actor_run):
     out, trainer, summary = actor_run
     assert trainer.iteration == 4 and len(trainer.replay) == 4
@@ -44,6 +45,7 @@ def test_two_actors_feed_the_learner_one_update_per_transition(actor_run):
     assert state["iteration"] == 4 and state["replay_file"] == "replay-000004.npz"
 
 
+@pytest.mark.slow
 def test_an_actor_run_resumes_with_actors_and_without(actor_run, script):
     out, trainer, _ = actor_run
     script("training/train_romannet.py").main(["--out", str(out), "--iterations", "6", "--resume", "--actors", "2",
@@ -60,6 +62,7 @@ def test_an_actor_run_resumes_with_actors_and_without(actor_run, script):
     assert load_checkpoint(out / CHECKPOINT)["iteration"] == 7 and len(alone.replay) == 7
 
 
+@pytest.mark.slow
 def test_the_pool_refuses_no_actors_and_use_outside_with(actor_run):
     _, trainer, _ = actor_run
     with pytest.raises(ValueError, match="at least 1"):

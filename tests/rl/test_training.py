@@ -69,6 +69,7 @@ def _assert_same(a, b, path="state"):
         assert a == b, path
 
 
+@pytest.mark.slow
 def test_run_writes_checkpoint_weights_card_and_curves(runs):
     out, trainer = runs["out"], runs["trainer"]
     assert trainer.iteration == 6 and len(trainer.replay) == 6
@@ -87,6 +88,7 @@ def test_run_writes_checkpoint_weights_card_and_curves(runs):
     assert all(math.isfinite(x) for x in h["loss"] + h["td_loss"])
 
 
+@pytest.mark.slow
 def test_resume_restores_learner_replay_and_rng_state_exactly(runs):
     at_3, restored = runs["at_3"], runs["restored"]
     state = restored["state"]
@@ -99,6 +101,7 @@ def test_resume_restores_learner_replay_and_rng_state_exactly(runs):
     assert state["commands"] == ["pytest", "pytest"]  # the first invocation's command, then the resume's
 
 
+@pytest.mark.slow
 def test_resumed_run_chooses_the_same_next_action_as_the_uninterrupted_one(runs):
     uninterrupted, resumed = runs["decisions"]
     assert (uninterrupted.primitive, uninterrupted.row, uninterrupted.col, uninterrupted.explored) == \
@@ -107,6 +110,7 @@ def test_resumed_run_chooses_the_same_next_action_as_the_uninterrupted_one(runs)
     np.testing.assert_array_equal(uninterrupted.q_map, resumed.q_map)
 
 
+@pytest.mark.slow
 def test_resumed_run_continues_in_a_new_episode(runs):
     resumed, at_3 = runs["resumed"], runs["at_3"]["state"]
     resumed.step()
@@ -114,6 +118,7 @@ def test_resumed_run_continues_in_a_new_episode(runs):
     assert resumed.episodes_started == at_3["episodes_started"] + 1
 
 
+@pytest.mark.slow
 def test_a_failed_simulation_drops_the_step_and_abandons_the_episode(runs, monkeypatch):
     resumed = runs["resumed"]
     iteration, started, replay = resumed.iteration, resumed.episodes_started, len(resumed.replay)
@@ -131,6 +136,7 @@ def test_a_failed_simulation_drops_the_step_and_abandons_the_episode(runs, monke
         resumed.step()
 
 
+@pytest.mark.slow
 def test_a_greedy_test_run_whose_simulation_fails_ends_as_such(runs, monkeypatch):
     from drake_manip.evaluation.rl_metrics import SIMULATION_FAILED, summarize
     from drake_manip.rl.training import run_greedy_episode
@@ -146,6 +152,7 @@ def test_a_greedy_test_run_whose_simulation_fails_ends_as_such(runs, monkeypatch
     assert summarize([log])["simulation_failures"] == 1
 
 
+@pytest.mark.slow
 def test_a_test_run_learns_online_from_each_step_alone_and_a_frozen_one_does_not(runs, monkeypatch):
     from drake_manip.rl.training import run_greedy_episode
 
@@ -163,6 +170,7 @@ def test_a_test_run_learns_online_from_each_step_alone_and_a_frozen_one_does_not
             assert batches == [] and changed == []
 
 
+@pytest.mark.slow
 def test_a_checkpoint_refuses_a_different_config(runs):
     state = runs["trainer"].state_dict()
     state["config"] = {**state["config"], "reward": "base"}
@@ -170,6 +178,7 @@ def test_a_checkpoint_refuses_a_different_config(runs):
         runs["resumed"].load_state_dict(state)
 
 
+@pytest.mark.slow
 def test_a_checkpoint_saved_before_a_config_field_existed_resumes_with_what_it_ran_with(runs):
     config = runs["trainer"].state_dict()["config"]
     assert config["angle_exploration"] == TINY.angle_exploration > 0
@@ -184,6 +193,7 @@ def test_a_checkpoint_saved_before_a_config_field_existed_resumes_with_what_it_r
         TrainConfig(bootstrap="some")
 
 
+@pytest.mark.slow
 def test_transitions_store_the_next_states_candidates_unless_the_run_bootstraps_over_all(runs, tmp_path):
     stored = runs["trainer"].replay.sample(6, np.random.default_rng(0)).next_candidates
     assert not stored[:, PLACE].any()  # clutter: nothing is held after a step, so no place is a candidate
@@ -246,6 +256,7 @@ def test_candidate_inset_keeps_picks_and_places_off_an_objects_edges():
     assert np.array_equal(candidate_mask(sliver, False, 0.002, inset=0.01)[PICK], sliver > 0.005)
 
 
+@pytest.mark.slow
 def test_a_runs_candidate_inset_overrides_the_envs_and_must_be_a_distance(runs):
     env = config_env(dc.replace(TINY, candidate_inset=0.02))
     try:

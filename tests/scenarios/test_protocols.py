@@ -31,6 +31,7 @@ def test_short_clutter_run_completes_and_writes_valid_results(sequential):
     assert summary["attempts"] == len(attempts) and summary["successes"] == sum(a["success"] for a in attempts)
 
 
+@pytest.mark.slow
 def test_two_workers_give_identical_attempts(sequential, tmp_path):
     assert outcomes(clutter.main([*SHORT, "--workers", "2", "--out", str(tmp_path)])) == outcomes(sequential[0])
 
@@ -62,6 +63,7 @@ def test_a_failed_simulation_ends_its_run_and_is_recorded_not_counted(tmp_path, 
     assert summary["attempts"] == 1 and summary["simulation_failures"] == 1
 
 
+@pytest.mark.slow
 def test_resume_keeps_the_finished_runs_and_runs_only_the_new_ones(sequential, tmp_path, monkeypatch):
     from drake_manip.scenarios import _protocol_cli
 

@@ -55,7 +55,6 @@ def test_run_stats_reads_a_checkpoints_history(script, tmp_path, capsys):
                        "  iterations 3-4: push 1 (100.0 %), pick 0 (-), place 1 (100.0 %)"]
 
 
-@pytest.mark.slow
 def test_stacking_oracle_stacks_two_cubes(script, capsys):
     script("tools/stacking_oracle.py").main(["--episodes", "1", "--goal-height", "2"])
     out = capsys.readouterr().out

@@ -49,6 +49,7 @@ def killed_and_resumed(tmp_path_factory, script):
     return out, saved, printed.getvalue()
 
 
+@pytest.mark.slow
 def test_killed_run_resumes_from_its_last_checkpoint(killed_and_resumed):
     out, saved, printed = killed_and_resumed
     assert f"at iteration {saved}" in printed
@@ -59,6 +60,7 @@ def test_killed_run_resumes_from_its_last_checkpoint(killed_and_resumed):
     assert len((out / "learning_curve.csv").read_text().splitlines()) == saved + 3
 
 
+@pytest.mark.slow
 def test_resume_refuses_flags_that_contradict_the_stored_run(killed_and_resumed, script):
     out, _, _ = killed_and_resumed
     train_cli = script("training/train_romannet.py")
@@ -68,6 +70,7 @@ def test_resume_refuses_flags_that_contradict_the_stored_run(killed_and_resumed,
         train_cli.main(["--out", str(out), "--iterations", "99"])
 
 
+@pytest.mark.slow
 def test_resume_may_change_the_candidate_inset_and_says_so(killed_and_resumed, tmp_path, capsys, script):
     out = tmp_path / "run"
     shutil.copytree(killed_and_resumed[0], out)
@@ -79,6 +82,7 @@ def test_resume_may_change_the_candidate_inset_and_says_so(killed_and_resumed, t
     assert state["iteration"] == saved + 1 and state["config"]["candidate_inset"] == 0.01
 
 
+@pytest.mark.slow
 def test_evaluation_reports_metrics_and_extends_the_model_card(killed_and_resumed, tmp_path, capsys, script):
     out, _, _ = killed_and_resumed
     report_path = tmp_path / "eval.json"
@@ -99,6 +103,7 @@ def test_evaluation_reports_metrics_and_extends_the_model_card(killed_and_resume
     assert "## Evaluation: clutter" in (out / "romannet.md").read_text()
 
 
+@pytest.mark.slow
 def test_evaluation_on_two_worker_processes_equals_the_sequential_one(killed_and_resumed, tmp_path, script):
     out, _, _ = killed_and_resumed
     evaluate = script("training/evaluate_romannet.py").main
@@ -110,6 +115,7 @@ def test_evaluation_on_two_worker_processes_equals_the_sequential_one(killed_and
     assert parallel["runs"] == sequential["runs"] and parallel["results"] == sequential["results"]
 
 
+@pytest.mark.slow
 def test_a_stopped_evaluation_resumes_to_the_uninterrupted_runs(killed_and_resumed, tmp_path, script, capsys):
     out, _, _ = killed_and_resumed
     evaluate = script("training/evaluate_romannet.py").main
