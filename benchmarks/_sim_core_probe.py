@@ -11,7 +11,6 @@ import time
 
 import numpy as np
 
-os.environ.setdefault("DRAKE_ALLOW_NETWORK", "none")
 
 
 def _advance(station, simulator, t_end: float) -> None:

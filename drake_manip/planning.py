@@ -4,7 +4,7 @@ A `MotionPlanner` owns a plant of the cell without its loose objects (fixtures, 
 effector), solves Drake `InverseKinematics` for top-down tool poses with yaw θ, and turns
 keyframes into smooth joint trajectories within the arm's velocity limits. Straight-line
 Cartesian segments (approach, push, retreat) are IK chains at short spacing, each seeded by the
-previous solution. Primitive geometry follows REFERENCE §6 (push 10 cm along θ; pick 3 cm below).
+previous solution. Primitive geometry follows the dissertation's chapter 6 (push 10 cm along θ; pick 3 cm below).
 """
 
 from __future__ import annotations
@@ -19,6 +19,7 @@ from pydrake.multibody.plant import MultibodyPlant
 from pydrake.solvers import Solve
 from pydrake.trajectories import PiecewisePolynomial
 
+from drake_manip.cell import add_cell_models
 from drake_manip.scenario import EndEffectorConfig, Scenario
 from drake_manip.systems.gripper import FINGER_GAINS
 
@@ -112,8 +113,6 @@ def R_WT_top_down(theta: float) -> RotationMatrix:
 
 def build_arm_plant(scenario: Scenario):
     """A plant of the fixtures, arm and end effector only (no loose objects), for planning."""
-    from drake_manip.station import add_cell_models
-
     plant = MultibodyPlant(0.0)
     arm, ee_instance, tool_frame, _ = add_cell_models(plant, scenario)
     plant.Finalize()

@@ -2,10 +2,6 @@
 for seed, also when a worker dies mid-run after finishing its episode (which is reported); one
 worker's memory stays bounded over many episodes."""
 
-import os
-
-os.environ.setdefault("DRAKE_ALLOW_NETWORK", "none")
-
 import numpy as np
 import pytest
 
@@ -118,6 +114,7 @@ def _on_ray(tmp_path):
     return isolated.main([*ISOLATED, "--workers", "2", "--ray-address", "local", "--out", str(tmp_path)])
 
 
+@pytest.mark.slow
 def test_ray_cluster_of_two_workers_reproduces_the_sequential_metrics(ray_cluster, sequential, tmp_path):
     ray_cluster.touch()
     results = _on_ray(tmp_path)
@@ -125,6 +122,7 @@ def test_ray_cluster_of_two_workers_reproduces_the_sequential_metrics(ray_cluste
     assert results["summary"]["baseline"]["pick_success_rate"] == sequential["summary"]["baseline"]["pick_success_rate"]
 
 
+@pytest.mark.slow
 def test_ray_worker_killed_mid_run_still_gives_complete_unduplicated_results(ray_cluster, sequential, tmp_path,
                                                                             capsys):
     ray_cluster.unlink(missing_ok=True)

@@ -1,10 +1,6 @@
 """Snapshots and recovery on a real station: a NaN written into the state mid-primitive is undone and
 the primitive retried; a fault on the retry too leaves the simulator where it was before."""
 
-import os
-
-os.environ.setdefault("DRAKE_ALLOW_NETWORK", "none")
-
 import numpy as np
 import pytest
 from pydrake.math import RigidTransform

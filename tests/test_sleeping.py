@@ -1,10 +1,6 @@
 """Sleeping objects on a real station: resting objects out of reach sleep (locked, their contacts
 filtered), a sleeping block next to a grasp is woken and behaves as it does with sleeping off."""
 
-import os
-
-os.environ.setdefault("DRAKE_ALLOW_NETWORK", "none")
-
 import numpy as np
 import pytest
 from pydrake.math import RigidTransform, RotationMatrix

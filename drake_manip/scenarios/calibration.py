@@ -1,4 +1,4 @@
-"""Hand-eye calibration of the cell's camera with a checkerboard on the tool (REFERENCE §7).
+"""Hand-eye calibration of the cell's camera with a checkerboard on the tool (dissertation, section 5.6.3).
 
 `python -m drake_manip.scenarios.calibration` welds a checkerboard plate onto the end effector,
 just beyond the fingertips and facing along the approach axis z_T, and turns the tool to point up
@@ -35,11 +35,12 @@ from pydrake.multibody.tree import SpatialInertia
 from pydrake.systems.framework import DiagramBuilder
 
 from drake_manip.calibration import CameraFit, Checkerboard, calibrate_camera, detect_corners, points_at, pose_error
-from drake_manip.planning import MotionPlanner
 from drake_manip.cache import cache_dir
+from drake_manip.cell import add_cell_models, plant_config
+from drake_manip.planning import MotionPlanner
 from drake_manip.robots import ArmModel
 from drake_manip.scenario import CameraConfig, Scenario, load_scenario, preset_names
-from drake_manip.station import add_camera, add_cell_models, camera_info, look_at, plant_config
+from drake_manip.station import add_camera, camera_info, look_at
 
 PLATE_THICKNESS = 0.003
 BOARD_OFFSET = 0.015  # face along z_T from the tool frame: the plate's back clears the fingertips by 2 mm
@@ -335,6 +336,13 @@ def main(argv: list[str] | None = None) -> dict:
     print(f"targets <= {TARGET_TRANSLATION_MM} mm, <= {TARGET_ROTATION_DEG} deg: {'met' if met else 'MISSED'}")
     print(f"calibration written to {args.out / 'calibration.json'}")
     return summary
+
+
+
+def cli() -> None:
+    """Console entry point (pyproject.toml): `main` for its effect, since sys.exit would print
+    the results it returns."""
+    main()
 
 
 if __name__ == "__main__":

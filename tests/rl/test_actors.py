@@ -2,10 +2,6 @@
 the learner, which checkpoints; the run then resumes from that checkpoint with actors again
 (through the CLI) and without them."""
 
-import os
-
-os.environ.setdefault("DRAKE_ALLOW_NETWORK", "none")
-
 import pytest
 
 from drake_manip.checkpoint import load_checkpoint
@@ -38,6 +34,7 @@ def actor_run(ray_cluster, tmp_path_factory):
     return out, trainer, summary
 
 
+@pytest.mark.slow
 def test_two_actors_feed_the_learner_one_update_per_transition(actor_run):
     out, trainer, summary = actor_run
     assert trainer.iteration == 4 and len(trainer.replay) == 4
@@ -48,6 +45,7 @@ def test_two_actors_feed_the_learner_one_update_per_transition(actor_run):
     assert state["iteration"] == 4 and state["replay_file"] == "replay-000004.npz"
 
 
+@pytest.mark.slow
 def test_an_actor_run_resumes_with_actors_and_without(actor_run, script):
     out, trainer, _ = actor_run
     script("training/train_romannet.py").main(["--out", str(out), "--iterations", "6", "--resume", "--actors", "2",
@@ -55,7 +53,7 @@ def test_an_actor_run_resumes_with_actors_and_without(actor_run, script):
     state = load_checkpoint(out / CHECKPOINT)
     assert state["iteration"] == 6 and len(state["history"]["success"]) == 6
     assert state["episodes_started"] > trainer.episodes_started  # the resumed actors began new episodes
-    assert len(state["commands"]) == 2  # the first session's command, then the resume's
+    assert len(state["commands"]) == 2  # the first invocation's command, then the resume's
     alone = Trainer.resume(out, command="pytest")
     try:
         alone.run(7, checkpoint_every=7, progress=False)
@@ -64,6 +62,7 @@ def test_an_actor_run_resumes_with_actors_and_without(actor_run, script):
     assert load_checkpoint(out / CHECKPOINT)["iteration"] == 7 and len(alone.replay) == 7
 
 
+@pytest.mark.slow
 def test_the_pool_refuses_no_actors_and_use_outside_with(actor_run):
     _, trainer, _ = actor_run
     with pytest.raises(ValueError, match="at least 1"):

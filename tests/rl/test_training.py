@@ -4,10 +4,7 @@ exact restoration of the learner and RNG state on resume, and the helpers of one
 import copy
 import dataclasses as dc
 import math
-import os
 import shutil
-
-os.environ.setdefault("DRAKE_ALLOW_NETWORK", "none")
 
 import numpy as np
 import pytest
@@ -18,7 +15,7 @@ from drake_manip.checkpoint import load_checkpoint
 from drake_manip.models.romannet import PRIMITIVES, load_romannet
 from drake_manip.rl.training import (
     CHECKPOINT, CURVE_CSV, CURVE_PNG, WEIGHTS, TrainConfig, Trainer, candidate_mask, card_path, config_env,
-    episode_seed, failed_action_mask, make_env, progress_reference, step_reward, stored_config,
+    episode_seed, failed_action_mask, make_task_env, progress_reference, step_reward, stored_config,
 )
 
 TINY = TrainConfig(num_objects=2, object_set="cubes", channels=8, blocks=1, batch_size=2, replay_capacity=64,
@@ -72,6 +69,7 @@ def _assert_same(a, b, path="state"):
         assert a == b, path
 
 
+@pytest.mark.slow
 def test_run_writes_checkpoint_weights_card_and_curves(runs):
     out, trainer = runs["out"], runs["trainer"]
     assert trainer.iteration == 6 and len(trainer.replay) == 6
@@ -90,6 +88,7 @@ def test_run_writes_checkpoint_weights_card_and_curves(runs):
     assert all(math.isfinite(x) for x in h["loss"] + h["td_loss"])
 
 
+@pytest.mark.slow
 def test_resume_restores_learner_replay_and_rng_state_exactly(runs):
     at_3, restored = runs["at_3"], runs["restored"]
     state = restored["state"]
@@ -99,9 +98,10 @@ def test_resume_restores_learner_replay_and_rng_state_exactly(runs):
     _assert_same(restored["replay"], at_3["replay"], "replay")
     assert state["iteration"] == 3 and restored["replay"]["size"] == 3
     assert state["agent"]["optimizer"]["state"]  # momentum buffers came back too
-    assert state["commands"] == ["pytest", "pytest"]  # the first session's command, then the resume's
+    assert state["commands"] == ["pytest", "pytest"]  # the first invocation's command, then the resume's
 
 
+@pytest.mark.slow
 def test_resumed_run_chooses_the_same_next_action_as_the_uninterrupted_one(runs):
     uninterrupted, resumed = runs["decisions"]
     assert (uninterrupted.primitive, uninterrupted.row, uninterrupted.col, uninterrupted.explored) == \
@@ -110,6 +110,7 @@ def test_resumed_run_chooses_the_same_next_action_as_the_uninterrupted_one(runs)
     np.testing.assert_array_equal(uninterrupted.q_map, resumed.q_map)
 
 
+@pytest.mark.slow
 def test_resumed_run_continues_in_a_new_episode(runs):
     resumed, at_3 = runs["resumed"], runs["at_3"]["state"]
     resumed.step()
@@ -117,6 +118,7 @@ def test_resumed_run_continues_in_a_new_episode(runs):
     assert resumed.episodes_started == at_3["episodes_started"] + 1
 
 
+@pytest.mark.slow
 def test_a_failed_simulation_drops_the_step_and_abandons_the_episode(runs, monkeypatch):
     resumed = runs["resumed"]
     iteration, started, replay = resumed.iteration, resumed.episodes_started, len(resumed.replay)
@@ -134,6 +136,7 @@ def test_a_failed_simulation_drops_the_step_and_abandons_the_episode(runs, monke
         resumed.step()
 
 
+@pytest.mark.slow
 def test_a_greedy_test_run_whose_simulation_fails_ends_as_such(runs, monkeypatch):
     from drake_manip.evaluation.rl_metrics import SIMULATION_FAILED, summarize
     from drake_manip.rl.training import run_greedy_episode
@@ -149,6 +152,7 @@ def test_a_greedy_test_run_whose_simulation_fails_ends_as_such(runs, monkeypatch
     assert summarize([log])["simulation_failures"] == 1
 
 
+@pytest.mark.slow
 def test_a_test_run_learns_online_from_each_step_alone_and_a_frozen_one_does_not(runs, monkeypatch):
     from drake_manip.rl.training import run_greedy_episode
 
@@ -166,6 +170,7 @@ def test_a_test_run_learns_online_from_each_step_alone_and_a_frozen_one_does_not
             assert batches == [] and changed == []
 
 
+@pytest.mark.slow
 def test_a_checkpoint_refuses_a_different_config(runs):
     state = runs["trainer"].state_dict()
     state["config"] = {**state["config"], "reward": "base"}
@@ -173,6 +178,7 @@ def test_a_checkpoint_refuses_a_different_config(runs):
         runs["resumed"].load_state_dict(state)
 
 
+@pytest.mark.slow
 def test_a_checkpoint_saved_before_a_config_field_existed_resumes_with_what_it_ran_with(runs):
     config = runs["trainer"].state_dict()["config"]
     assert config["angle_exploration"] == TINY.angle_exploration > 0
@@ -187,6 +193,7 @@ def test_a_checkpoint_saved_before_a_config_field_existed_resumes_with_what_it_r
         TrainConfig(bootstrap="some")
 
 
+@pytest.mark.slow
 def test_transitions_store_the_next_states_candidates_unless_the_run_bootstraps_over_all(runs, tmp_path):
     stored = runs["trainer"].replay.sample(6, np.random.default_rng(0)).next_candidates
     assert not stored[:, PLACE].any()  # clutter: nothing is held after a step, so no place is a candidate
@@ -249,6 +256,7 @@ def test_candidate_inset_keeps_picks_and_places_off_an_objects_edges():
     assert np.array_equal(candidate_mask(sliver, False, 0.002, inset=0.01)[PICK], sliver > 0.005)
 
 
+@pytest.mark.slow
 def test_a_runs_candidate_inset_overrides_the_envs_and_must_be_a_distance(runs):
     env = config_env(dc.replace(TINY, candidate_inset=0.02))
     try:
@@ -266,7 +274,7 @@ def test_aligned_picks_are_a_stacking_setting_and_runs_saved_before_it_took_the_
     with pytest.raises(ValueError, match="align_picks is a stacking setting, not one of task 'clutter'"):
         dc.replace(TINY, align_picks=True)
     with pytest.raises(ValueError, match="align_picks is a stacking setting"):
-        make_env("suction", align_picks=True)
+        make_task_env("suction", align_picks=True)
     assert stored_config(dc.asdict(TINY) | {"align_picks": None}).align_picks is None
     legacy = {k: v for k, v in dc.asdict(dc.replace(TINY, task="stacking")).items() if k != "align_picks"}
     assert stored_config(legacy).align_picks is False

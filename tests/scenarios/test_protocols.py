@@ -1,10 +1,6 @@
 """The clutter protocol end to end with the baseline policy: a short run writes a valid
 results.json, and spreading it over worker processes changes no attempt."""
 
-import os
-
-os.environ.setdefault("DRAKE_ALLOW_NETWORK", "none")
-
 import json
 import os
 import sys
@@ -36,6 +32,7 @@ def test_short_clutter_run_completes_and_writes_valid_results(sequential):
     assert summary["attempts"] == len(attempts) and summary["successes"] == sum(a["success"] for a in attempts)
 
 
+@pytest.mark.slow
 def test_two_workers_give_identical_attempts(sequential, tmp_path):
     assert outcomes(clutter.main([*SHORT, "--workers", "2", "--out", str(tmp_path)])) == outcomes(sequential[0])
 
@@ -76,6 +73,7 @@ def test_failed_simulations_are_undone_recorded_and_the_run_goes_on(tmp_path, mo
     assert summary["recoveries"] == 2 and summary["recovered"] == 1
 
 
+@pytest.mark.slow
 def test_resume_keeps_the_finished_runs_and_runs_only_the_new_ones(sequential, tmp_path, monkeypatch):
     from drake_manip.scenarios import _protocol_cli
 
