@@ -174,6 +174,12 @@ class Workspace:
         y = self.y_min + (row + 0.5) * self.resolution
         return np.stack((x, y, self.z_table + height), axis=-1)
 
+    def recentred(self, center_xy, z_table: float) -> Workspace:
+        """A workspace of this size and resolution centred on world `center_xy`, heights above `z_table`."""
+        half = self.size / 2
+        return Workspace(x_min=float(center_xy[0]) - half, y_min=float(center_xy[1]) - half,
+                         size=self.size, resolution=self.resolution, z_table=z_table)
+
     def center_of(self, row, col) -> np.ndarray:
         """World (x, y) of the centre of cell (row, col)."""
         return self.pixel_to_world(row, col)[..., :2]

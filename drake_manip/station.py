@@ -1,10 +1,18 @@
 """Builds the robot cell Diagram from a Scenario and exports its ports by what they carry.
 
-Exported inputs: `arm_command` ([q_d; v_d] of the controlled joints), `end_effector_command`
-(gripper opening width in m, or suction on > 0.5). Exported outputs: `arm_state`,
-`end_effector_state`, `color_image`, `depth_image`, `label_image`, `camera_pose` (X_WC),
-`camera_intrinsics` (CameraInfo), `object_poses` ({name: X_WO}), `body_poses`, `plant_state`,
-`query_object`, `contact_results`.
+Inputs: `arm_command` ([q_d; v_d] of the controlled joints), `end_effector_command` (gripper
+opening width in m, or suction on > 0.5); with the planner `primitive_request` instead.
+
+Outputs a real cell would also give: `arm_state`, `end_effector_state`, `color_image`,
+`depth_image`, `camera_pose` (X_WC, the pose perception uses), `camera_intrinsics` (CameraInfo),
+`color_heightmap` / `depth_heightmap` (HeightmapSystem over `Station.heightmap_workspace()`, and
+`<bin>_color_heightmap` / `<bin>_depth_heightmap` for each of the scenario's bins); with the
+planner `primitive_busy`, `primitive_result`; with a detector `grasp`, `grasps`; with a RoManNet
+`push_q`, `pick_q`, `place_q`, `romannet_action` (and the optional input `romannet_candidates`).
+
+Ground truth, simulation only (rewards, success tests, diagnostics; a policy must not read it):
+`object_poses` ({name: X_WO}), `body_poses`, `plant_state`, `contact_results`, `label_image`,
+`query_object`.
 """
 
 from __future__ import annotations
@@ -42,6 +50,7 @@ from drake_manip.snapshot import Recovery, Snapshot
 from drake_manip.systems.arm_interface import arm_interface
 from drake_manip.systems.depth_noise import DepthNoise
 from drake_manip.systems.gripper import parallel_gripper_controller
+from drake_manip.systems.heightmap import HeightmapSystem
 from drake_manip.systems.object_poses import ObjectPoses
 from drake_manip.systems.planner import PrimitivePlanner
 from drake_manip.systems.suction import SuctionCup, SuctionTarget
@@ -67,7 +76,7 @@ class Station:
     object_instances: list
     drop_box: object | None
     camera_info: CameraInfo
-    X_WC: RigidTransform
+    X_WC: RigidTransform  # the camera pose perception uses (build_station's camera_pose)
     bins: dict[str, BinConfig]
     sleeper: Sleeper | None = None  # puts resting objects to sleep between advances (scenario.simulator.sleeping)
 
@@ -188,13 +197,24 @@ class Station:
         c = self.camera_info
         return Intrinsics(c.width(), c.height(), c.focal_x(), c.focal_y(), c.center_x(), c.center_y())
 
-    def heightmap_workspace(self):
-        """The dissertation's 0.448 m heightmap square centred on the scenario's workspace."""
-        ws = self.scenario.workspace
-        center = (np.array(ws.bounds_min) + np.array(ws.bounds_max)) / 2
-        size = 0.448
-        return Workspace(float(center[0] - size / 2), float(center[1] - size / 2), size=size,
-                         z_table=ws.table_height)
+    def heightmap_workspace(self, bin: str | None = None) -> Workspace:
+        """The workspace of the `heightmap` ports, or with `bin` of the `<bin>_heightmap` ports."""
+        workspaces = heightmap_workspaces(self.scenario)
+        if bin not in workspaces:
+            raise ValueError(f"no heightmap of bin {bin!r}; the station's bins are {sorted(self.bins)}")
+        return workspaces[bin]
+
+    def heightmaps(self, context, workspace: Workspace | None = None) -> tuple[np.ndarray, np.ndarray]:
+        """(colour, depth) heightmaps of `workspace` (default `heightmap_workspace()`), one of the
+        station's, evaluated from its ports in the root `context`: read-only, copy to change them."""
+        workspaces = heightmap_workspaces(self.scenario)
+        workspace = workspaces[None] if workspace is None else workspace
+        bins = [name for name, ws in workspaces.items() if ws == workspace]
+        if not bins:
+            raise ValueError(f"the station has no heightmap port of {workspace}; its heightmap "
+                             f"workspaces are {list(workspaces.values())}")
+        color, depth = heightmap_port_names(bins[0])
+        return self.diagram.GetOutputPort(color).Eval(context), self.diagram.GetOutputPort(depth).Eval(context)
 
     def image_crop(self, margin: float = 0.02) -> tuple[int, int, int]:
         """The square (top, left, size) of the camera image that covers the workspace bounds."""
@@ -220,6 +240,23 @@ class Station:
             center, half = (lo + hi) / 2, drop_box_inner_size(self.scenario) / 2 - 0.03
             lo, hi = center - half, center + half
         return lo, hi
+
+
+def heightmap_workspaces(scenario: Scenario) -> dict[str | None, Workspace]:
+    """The workspaces of the station's heightmap ports, by bin (None: the main one): the
+    dissertation's 0.448 m square centred on the scenario's workspace, and that square recentred
+    on each bin with heights from its floor."""
+    ws = scenario.workspace
+    center = (np.array(ws.bounds_min) + np.array(ws.bounds_max)) / 2
+    size = 0.448
+    main = Workspace(float(center[0] - size / 2), float(center[1] - size / 2), size=size, z_table=ws.table_height)
+    return {None: main, **{b.name: main.recentred(b.center_xy, ws.table_height + b.wall) for b in ws.bins}}
+
+
+def heightmap_port_names(bin: str | None = None) -> tuple[str, str]:
+    """The (colour, depth) heightmap output ports of the main workspace, or of `bin`'s."""
+    prefix = "" if bin is None else f"{bin}_"
+    return f"{prefix}color_heightmap", f"{prefix}depth_heightmap"
 
 
 def drop_box_inner_size(scenario: Scenario) -> np.ndarray:
@@ -252,13 +289,17 @@ def camera_info(scenario: Scenario) -> CameraInfo:
 
 
 def build_station(scenario: Scenario, *, with_planner: bool = False, grasp_detector=None,
-                  meshcat=None) -> Station:
+                  romannet=None, camera_pose: RigidTransform | None = None, meshcat=None) -> Station:
     """Build the cell's Diagram; pass a Meshcat to watch it (never needed headless).
 
     With `with_planner`, a PrimitivePlanner drives the arm and end effector, and the diagram
     takes `primitive_request` instead of `arm_command` / `end_effector_command`. With a
     `grasp_detector` (models.inference.GraspDetector), a GraspDetectorSystem looks at the
-    camera's workspace crop and the diagram exports `grasp` and `grasps` (robot frame).
+    camera's workspace crop and the diagram exports `grasp` and `grasps` (robot frame). With a
+    `romannet` (models.romannet.RoManNet), a RoManNetPolicy reads the `heightmap` ports and the
+    diagram exports its Q maps and greedy action. `camera_pose` is the X_WC perception uses (a
+    calibrated one: `camera_pose` port, heightmaps, detector); the camera renders from the
+    scenario's true pose, the default.
     """
     builder = DiagramBuilder()
     plant, scene_graph = AddMultibodyPlant(plant_config(scenario.plant), builder)
@@ -289,8 +330,9 @@ def build_station(scenario: Scenario, *, with_planner: bool = False, grasp_detec
         builder.ExportInput(ee_command, "end_effector_command")
 
     info = camera_info(scenario)
-    X_WC = look_at(scenario.camera.position, scenario.camera.target, scenario.camera.up)
-    camera = add_camera(builder, scene_graph, scenario, info, X_WC)
+    X_WC_true = look_at(scenario.camera.position, scenario.camera.target, scenario.camera.up)
+    X_WC = X_WC_true if camera_pose is None else camera_pose
+    camera = add_camera(builder, scene_graph, scenario, info, X_WC_true, X_WC)
 
     poses = builder.AddNamedSystem("object_poses", ObjectPoses(
         {spec.name: int(objects.object_body(plant, inst).index())
@@ -307,8 +349,11 @@ def build_station(scenario: Scenario, *, with_planner: bool = False, grasp_detec
         AddDefaultVisualization(builder, meshcat)
     station = Station(scenario, None, plant, scene_graph, arm, ee_instance, tool_frame, specs,
                       instances, drop_box, info, X_WC, bins)
+    _connect_heightmaps(builder, station, camera)
     if grasp_detector is not None:
         _connect_grasp_detector(builder, station, grasp_detector, camera)
+    if romannet is not None:
+        _connect_romannet(builder, romannet)
     station.diagram = builder.Build()
     station.diagram.set_name(scenario.name)
     if scenario.simulator.sleeping:
@@ -325,6 +370,33 @@ def tool_box(scenario: Scenario) -> tuple[np.ndarray, np.ndarray]:
         half = [(ee.finger_width + 0.02) / 2, ee.stroke / 2 + ee.finger_thickness + 0.01, (bottom - top) / 2]
         return np.array([0.0, 0.0, (top + bottom) / 2]), np.array(half)
     return np.array([0.0, 0.0, -ee.cup_length / 2]), np.array([ee.cup_radius, ee.cup_radius, ee.cup_length / 2])
+
+
+def _connect_heightmaps(builder, station: Station, camera: dict) -> None:
+    """One HeightmapSystem per heightmap workspace, on the camera's images and the perceived X_WC."""
+    for bin, workspace in heightmap_workspaces(station.scenario).items():
+        system = builder.AddNamedSystem("heightmap" if bin is None else f"{bin}_heightmap",
+                                        HeightmapSystem(station.intrinsics(), workspace))
+        builder.Connect(camera["color_image"], system.GetInputPort("color_image"))
+        builder.Connect(camera["depth_image"], system.GetInputPort("depth_image"))
+        builder.Connect(camera["camera_pose"], system.GetInputPort("X_WC"))
+        for port, name in zip(("color_heightmap", "depth_heightmap"), heightmap_port_names(bin)):
+            builder.ExportOutput(system.GetOutputPort(port), name)
+
+
+def _connect_romannet(builder, model) -> None:
+    """A RoManNetPolicy on the main heightmap ports: its `candidates` input exported as
+    `romannet_candidates`, its Q maps and action as outputs."""
+    from drake_manip.systems.romannet_policy import RoManNetPolicy
+
+    policy = builder.AddNamedSystem("romannet", RoManNetPolicy(model))
+    heightmaps = builder.GetSubsystemByName("heightmap")
+    for name in ("color_heightmap", "depth_heightmap"):
+        builder.Connect(heightmaps.GetOutputPort(name), policy.GetInputPort(name))
+    for name in ("push_q", "pick_q", "place_q"):
+        builder.ExportOutput(policy.GetOutputPort(name), name)
+    builder.ExportInput(policy.GetInputPort("candidates"), "romannet_candidates")
+    builder.ExportOutput(policy.GetOutputPort("action"), "romannet_action")
 
 
 def _connect_grasp_detector(builder, station: Station, detector, camera: dict) -> None:
@@ -386,7 +458,10 @@ def _connect_planner(builder, scenario, arm, arm_io, ee_command, ee_state) -> No
     builder.ExportOutput(planner.GetOutputPort("primitive_result"), "primitive_result")
 
 
-def add_camera(builder, scene_graph, scenario: Scenario, info: CameraInfo, X_WC: RigidTransform):
+def add_camera(builder, scene_graph, scenario: Scenario, info: CameraInfo, X_WC: RigidTransform,
+               camera_pose: RigidTransform | None = None):
+    """An RgbdSensor at `X_WC`, its images and intrinsics exported, and `camera_pose` (the pose
+    perception uses; `X_WC` if None) as the `camera_pose` port; returns the ports perception reads."""
     scene_graph.AddRenderer(RENDERER, MakeRenderEngineVtk(RenderEngineVtkParams()))
     near, far = scenario.camera.depth_range
     core = RenderCameraCore(RENDERER, info, ClippingRange(0.5 * near, 2.0 * far), RigidTransform())
@@ -403,7 +478,8 @@ def add_camera(builder, scene_graph, scenario: Scenario, info: CameraInfo, X_WC:
         builder.Connect(depth, noise.get_input_port(0))
         depth = noise.get_output_port(0)
     builder.ExportOutput(depth, "depth_image")
-    pose = builder.AddNamedSystem("camera_pose", ConstantValueSource(AbstractValue.Make(X_WC)))
+    pose = builder.AddNamedSystem("camera_pose", ConstantValueSource(AbstractValue.Make(
+        X_WC if camera_pose is None else camera_pose)))
     builder.ExportOutput(pose.get_output_port(0), "camera_pose")
     intrinsics = builder.AddNamedSystem("camera_intrinsics",
                                         ConstantValueSource(AbstractValue.Make(info)))

@@ -4,8 +4,10 @@ import numpy as np
 import pytest
 from pydrake.math import RigidTransform
 
+import drake_manip.systems.heightmap as heightmap_system
+from drake_manip.camera import Workspace, heightmap
 from drake_manip.scenario import load_scenario
-from drake_manip.station import build_station
+from drake_manip.station import build_station, heightmap_port_names
 
 PRESETS = ("grasping_cell", "rl_cell", "suction_cell", "baxter_bench")
 CUBE = 0.05
@@ -76,6 +78,52 @@ def test_depth_image_shows_the_cube_top_at_the_right_depth(cube_station):
     assert label[v, u] == int(station.object_body(0).index())
     color = station.diagram.GetOutputPort("color_image").Eval(context).data
     assert color.shape == (info.height(), info.width(), 4)
+
+
+def _numpy_heightmaps(station, context, workspace: Workspace):
+    """The heightmaps as envs and protocols computed them in Python before the station had ports."""
+    color = station.diagram.GetOutputPort("color_image").Eval(context).data[..., :3]
+    depth = station.diagram.GetOutputPort("depth_image").Eval(context).data[..., 0]
+    return heightmap(np.ascontiguousarray(color), depth, station.camera_info.intrinsic_matrix(),
+                     station.X_WC.GetAsMatrix4(), workspace)
+
+
+def test_heightmap_ports_equal_the_numpy_heightmaps_bit_for_bit(cube_station):
+    station, simulator = cube_station
+    context = simulator.get_context()
+    main = station.heightmap_workspace()
+    workspaces = {None: main}
+    for b in station.scenario.workspace.bins:  # each bin's: the main square recentred, heights from its floor
+        half = main.size / 2
+        workspaces[b.name] = Workspace(b.center_xy[0] - half, b.center_xy[1] - half, size=main.size,
+                                       resolution=main.resolution,
+                                       z_table=station.scenario.workspace.table_height + b.wall)
+    for bin, workspace in workspaces.items():
+        expected = _numpy_heightmaps(station, context, workspace)
+        color_port, depth_port = heightmap_port_names(bin)
+        for port, want in zip((color_port, depth_port), expected):
+            got = station.diagram.GetOutputPort(port).Eval(context)
+            assert got.dtype == want.dtype and not got.flags.writeable, port
+            np.testing.assert_array_equal(got, want, err_msg=port)
+        for got, want in zip(station.heightmaps(context, workspace), expected):
+            np.testing.assert_array_equal(got, want)
+    assert station.heightmaps(context)[1].max() > CUBE - 0.005  # the cube is in the main heightmap
+    with pytest.raises(ValueError, match="no heightmap port of"):
+        station.heightmaps(context, Workspace(0.0, 0.0))
+    with pytest.raises(ValueError, match="no heightmap of bin 'nowhere'"):
+        station.heightmap_workspace("nowhere")
+
+
+def test_heightmaps_are_built_only_when_a_port_is_evaluated(monkeypatch):
+    built = []
+    monkeypatch.setattr(heightmap_system, "heightmap", lambda *args: built.append(1) or heightmap(*args))
+    station = build_station(_one_cube("rl_cell"))
+    simulator = station.create_simulator()
+    simulator.AdvanceTo(0.1)
+    assert not built
+    port = station.diagram.GetOutputPort("depth_heightmap")
+    first = port.Eval(simulator.get_context())
+    assert port.Eval(simulator.get_context()) is first and len(built) == 1
 
 
 def test_arm_reaches_a_commanded_configuration(cube_station):

@@ -13,7 +13,7 @@ Action `MultiDiscrete([3, 224, 224, n_angles])` = (primitive, row, col, angle bi
   - angle bin k: pick and place yaw θ = k·π/n_angles over [0, π) (a parallel gripper is symmetric;
     θ is the direction the fingers open along), push direction θ = k·2π/n_angles over [0, 2π).
 Observation `Dict(color=224×224×3 uint8, depth=224×224 float32 in [0, 0.4] m)`: heightmaps of the
-observation workspace from the station camera, taken after the arm has gone `home` (the scenario's
+observation workspace, read from the station's heightmap ports (`Station.heightmaps`), taken after the arm has gone `home` (the scenario's
 initial configuration, parked out of the camera's view), holding whatever it picked.
 
 Success flag X (`info["success"]`): push, the heightmap changed (> 300 cells by > 1 cm); pick, the
@@ -58,7 +58,7 @@ import numpy as np
 from gymnasium import spaces
 
 from drake_manip import objects
-from drake_manip.camera import Workspace, heightmap
+from drake_manip.camera import Workspace
 from drake_manip.ejection import EjectionGuard
 from drake_manip.evaluation.success import heightmap_changed, object_lifted
 from drake_manip.planning import PUSH_LENGTH
@@ -83,13 +83,6 @@ def task_scenario(scenario: str | Scenario, object_set: str, count: int, seed: i
     scenario.objects.set, scenario.objects.count = object_set, count
     scenario.objects.seed, scenario.objects.drop_box = seed, drop_box
     return scenario
-
-
-def recentred(workspace: Workspace, center_xy, z_surface: float) -> Workspace:
-    """A workspace like `workspace` (same size and cells) centred on `center_xy` at `z_surface`."""
-    half = workspace.size / 2
-    return Workspace(x_min=float(center_xy[0]) - half, y_min=float(center_xy[1]) - half,
-                     size=workspace.size, resolution=workspace.resolution, z_table=z_surface)
 
 
 def occupied_cells(depth_hm: np.ndarray, mask: np.ndarray | None = None) -> int:
@@ -186,8 +179,6 @@ class PrimitiveEnv(gym.Env):
             "depth": spaces.Box(0.0, self.obs_workspace.z_max, (rows, cols), np.float32),
         })
         station = self.station
-        self._K = station.camera_info.intrinsic_matrix()
-        self._X_WC = station.X_WC.GetAsMatrix4()
         self._bodies = [station.object_body(i) for i in range(len(station.objects))]
         self._guard = EjectionGuard(station.plant, self._bodies)
         self._bounding_radius = np.array([np.hypot(s.radius, s.half_height) for s in station.objects])
@@ -388,12 +379,8 @@ class PrimitiveEnv(gym.Env):
         return self.station.plant.GetMyMutableContextFromRoot(self.simulator.get_mutable_context())
 
     def _heightmap(self, workspace: Workspace) -> tuple[np.ndarray, np.ndarray]:
-        """Colour and depth heightmaps of `workspace` from the camera's current images."""
-        context = self.simulator.get_context()
-        diagram = self.station.diagram
-        color = diagram.GetOutputPort("color_image").Eval(context).data[..., :3]
-        depth = diagram.GetOutputPort("depth_image").Eval(context).data[..., 0]
-        return heightmap(color, depth, self._K, self._X_WC, workspace)
+        """Colour and depth heightmaps of `workspace` (one of the station's) from its ports."""
+        return self.station.heightmaps(self.simulator.get_context(), workspace)
 
     def _observe(self) -> dict:
         """Build the observation heightmaps and keep them for the next step."""

@@ -1,8 +1,8 @@
 """Mixed-item bin picking with suction (dissertation, chapter 6): move every object from one bin to the other.
 
 The suction cell's bins[0] starts as the source bin and bins[1] as the destination. There are two
-heightmap workspaces, each the station's 0.448 m square recentred on a bin, heights measured from
-that bin's floor. The observation, and the (row, col) of push and pick actions, cover the current
+heightmap workspaces, the station's bin heightmaps (`<bin>_depth_heightmap`): each the 0.448 m
+square recentred on a bin, heights measured from that bin's floor. The observation, and the (row, col) of push and pick actions, cover the current
 source bin; a place action's (row, col) is the same cell of the destination bin's workspace (its z
 from that bin's heightmap), so a place always goes into the destination bin.
 
@@ -18,7 +18,7 @@ from __future__ import annotations
 import numpy as np
 
 from drake_manip.camera import Workspace
-from drake_manip.envs.base import ACTIONS_PER_OBJECT, PrimitiveEnv, Transition, recentred, task_scenario
+from drake_manip.envs.base import ACTIONS_PER_OBJECT, PrimitiveEnv, Transition, task_scenario
 from drake_manip.evaluation.success import object_in_bin
 from drake_manip.scenario import BinConfig, Scenario
 
@@ -52,9 +52,8 @@ class SuctionBinPicking(PrimitiveEnv):
         bins = self.station.scenario.workspace.bins
         if len(bins) < 2:
             raise ValueError(f"bin picking needs a scenario with two bins, got {[b.name for b in bins]}")
-        table = self.station.scenario.workspace.table_height
         self.bins = list(bins[:2])
-        self.bin_workspaces = [recentred(self.obs_workspace, b.center_xy, table + b.wall) for b in self.bins]
+        self.bin_workspaces = [self.station.heightmap_workspace(b.name) for b in self.bins]
         self._interiors = [interior_mask(ws, b) for ws, b in zip(self.bin_workspaces, self.bins)]
         self._source = 0
         self._swaps = 0

@@ -20,7 +20,6 @@ from typing import Callable
 import numpy as np
 from scipy import ndimage
 
-from drake_manip.camera import heightmap
 from drake_manip.evaluation.success import heightmap_changed, object_in_bin, object_lifted
 from drake_manip.grasp import RobotGrasp
 from drake_manip.planning import FINGERTIP_BELOW_TCP, PLACE_FINGERTIP_HEIGHT, pick_tcp_height
@@ -63,11 +62,8 @@ def grconvnet_policy(station, context) -> list[RobotGrasp]:
 
 
 def observed_heightmap(station, context) -> np.ndarray:
-    """The depth heightmap of the station's heightmap workspace from the camera's current frame."""
-    color = station.diagram.GetOutputPort("color_image").Eval(context).data[:, :, :3]
-    depth = station.diagram.GetOutputPort("depth_image").Eval(context).data[:, :, 0]
-    return heightmap(np.ascontiguousarray(color), depth, station.intrinsics().K,
-                     station.X_WC.GetAsMatrix4(), station.heightmap_workspace())[1]
+    """The depth heightmap of the station's heightmap workspace (its `depth_heightmap` port)."""
+    return station.diagram.GetOutputPort("depth_heightmap").Eval(context)
 
 
 def baseline_policy(station, context) -> list[RobotGrasp]:

@@ -78,8 +78,9 @@ def heightmap_to_tensor(color: np.ndarray, depth: np.ndarray) -> torch.Tensor:
         raise ValueError(f"depth must hold heights in metres as floats, got dtype {depth.dtype}")
     if depth.ndim == 2:
         color, depth = color[None], depth[None]
-    rgb = torch.from_numpy(np.ascontiguousarray(color)).permute(0, 3, 1, 2).float() / 255.0
-    height = torch.from_numpy(depth.astype(np.float32, copy=False)).unsqueeze(1) / DEPTH_SCALE
+    # Copies: torch refuses to share read-only arrays (the station's heightmap ports give those).
+    rgb = torch.from_numpy(np.array(color, order="C")).permute(0, 3, 1, 2).float() / 255.0
+    height = torch.from_numpy(np.array(depth, dtype=np.float32)).unsqueeze(1) / DEPTH_SCALE
     return torch.cat((height, rgb), dim=1)
 
 
@@ -188,6 +189,19 @@ class RoManNet(nn.Module):
     def forward(self, obs: torch.Tensor, prev_q: torch.Tensor | None = None) -> dict[str, PrimitiveMaps]:
         x = self.inputs(obs, prev_q)
         return {p: net(x) for p, net in self.nets.items()}
+
+    def predict(self, color: np.ndarray, depth: np.ndarray, prev_q: np.ndarray | None = None) -> dict[str, PrimitiveMaps]:
+        """The three nets' maps of heightmaps (:func:`heightmap_to_tensor`), in eval mode without
+        gradients on the model's device; ``prev_q`` ``(B×)H×W`` is PAC-RoManNet's previous Q map
+        (None: zeros, an episode's start)."""
+        device = next(self.parameters()).device
+        obs = heightmap_to_tensor(color, depth).to(device)
+        if prev_q is not None:
+            prev_q = torch.as_tensor(np.asarray(prev_q, dtype=np.float32), device=device)
+            prev_q = prev_q.reshape(obs.shape[0], 1, *prev_q.shape[-2:])
+        self.eval()
+        with torch.no_grad():
+            return self(obs, prev_q)
 
 
 class BestAction(NamedTuple):

@@ -148,10 +148,8 @@ class Agent:
         ``rng`` when ``angle_rate`` > 0). The angle head learns only from rewarded angles, so
         without these draws it keeps whatever angle first succeeded.
         """
-        x, prev = self._inputs(*obs, prev_q)
-        self.model.eval()
-        with torch.no_grad():
-            outputs = self.model(x, prev)
+        outputs = self.model.predict(*obs, prev_q)
+        shape = tuple(np.shape(obs[1])[-2:])
         if (explorer is not None or angle_rate > 0) and rng is None:
             raise ValueError("an explorer or angle_rate needs rng, a numpy Generator, for its draws")
         if not 0 <= angle_rate <= 1:
@@ -159,10 +157,10 @@ class Agent:
         explored = explorer is not None and explorer.explore(rng)
         angle_explored = False
         if explored:
-            candidates = np.flatnonzero(stack_mask(mask, tuple(x.shape[-2:])).numpy())
+            candidates = np.flatnonzero(stack_mask(mask, shape).numpy())
             if candidates.size == 0:
                 raise ValueError("mask excludes every action")
-            p, row, col = np.unravel_index(candidates[rng.integers(candidates.size)], (len(PRIMITIVES), *x.shape[-2:]))
+            p, row, col = np.unravel_index(candidates[rng.integers(candidates.size)], (len(PRIMITIVES), *shape))
             primitive = PRIMITIVES[p]
             theta = _draw_angle(primitive, rng)
             q = _q_at(outputs[primitive], primitive, row, col, theta)

@@ -93,9 +93,7 @@ def run_one(settings: RunSettings, key: tuple[str, int], meshcat=None, record_to
     run = seed - settings.base_seed
     station = build_station(_scenario(settings, seed), with_planner=True, meshcat=meshcat,
                             grasp_detector=(_detector(settings.weights, settings.average_half_turn)
-                                            if policy == "grconvnet" else None))
-    if settings.X_WC is not None:
-        station.X_WC = settings.X_WC
+                                            if policy == "grconvnet" else None), camera_pose=settings.X_WC)
     simulator = station.create_simulator()
     if record_to is not None:
         meshcat.StartRecording()

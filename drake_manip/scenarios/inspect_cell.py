@@ -1,8 +1,9 @@
 """Build a preset cell, drop its objects, simulate, and save what the camera sees.
 
 The smallest real scenario: `python -m drake_manip.scenarios.inspect_cell` builds the RL cell
-(UR5e, gripper, camera, ten toy blocks), lets the objects settle, renders RGB, depth and label
-images into `--out`, and prints build, settle and render timings.
+(UR5e, gripper, camera, ten toy blocks), lets the objects settle, saves the RGB, depth and label
+images and the station's colour and depth heightmaps into `--out`, and prints build, settle and
+render timings.
 """
 
 from __future__ import annotations
@@ -17,20 +18,29 @@ import numpy as np
 from drake_manip.scenario import load_scenario, preset_names
 
 
+def _depth_u8(depth: np.ndarray) -> np.ndarray:
+    """Depths (or heights) spread over 0..255 between their finite extremes; non-finite is 255."""
+    finite = np.isfinite(depth)
+    lo, hi = (np.min(depth[finite]), np.max(depth[finite])) if finite.any() else (0.0, 1.0)
+    return np.where(finite, 255 * (depth - lo) / max(hi - lo, 1e-6), 255).astype(np.uint8)
+
+
 def _save_images(station, context, out: Path) -> dict[str, str]:
+    """The camera's images and the station's heightmaps (`color_heightmap`, `depth_heightmap`) as PNGs."""
     import cv2
 
     color = station.diagram.GetOutputPort("color_image").Eval(context).data[:, :, :3]
     depth = station.diagram.GetOutputPort("depth_image").Eval(context).data[:, :, 0]
     label = station.diagram.GetOutputPort("label_image").Eval(context).data[:, :, 0]
-    finite = np.isfinite(depth)
-    lo, hi = (np.min(depth[finite]), np.max(depth[finite])) if finite.any() else (0.0, 1.0)
-    depth_u8 = np.where(finite, 255 * (depth - lo) / max(hi - lo, 1e-6), 255).astype(np.uint8)
+    color_hm, depth_hm = station.heightmaps(context)
     label_u8 = ((label.astype(np.int64) * 47) % 256).astype(np.uint8)
-    files = {"color": "color.png", "depth": "depth.png", "label": "label.png"}
+    files = {"color": "color.png", "depth": "depth.png", "label": "label.png",
+             "color_heightmap": "color_heightmap.png", "depth_heightmap": "depth_heightmap.png"}
     cv2.imwrite(str(out / files["color"]), cv2.cvtColor(np.ascontiguousarray(color), cv2.COLOR_RGB2BGR))
-    cv2.imwrite(str(out / files["depth"]), cv2.applyColorMap(depth_u8, cv2.COLORMAP_VIRIDIS))
+    cv2.imwrite(str(out / files["depth"]), cv2.applyColorMap(_depth_u8(depth), cv2.COLORMAP_VIRIDIS))
     cv2.imwrite(str(out / files["label"]), cv2.applyColorMap(label_u8, cv2.COLORMAP_JET))
+    cv2.imwrite(str(out / files["color_heightmap"]), cv2.cvtColor(color_hm, cv2.COLOR_RGB2BGR))
+    cv2.imwrite(str(out / files["depth_heightmap"]), cv2.applyColorMap(_depth_u8(depth_hm), cv2.COLORMAP_VIRIDIS))
     return files
 
 
