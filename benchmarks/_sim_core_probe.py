@@ -1,6 +1,7 @@
 """One measure of benchmarks/sim_core.py, run in a subprocess whose `drake_manip` is the tree under
-test (PYTHONPATH): prints one JSON line. Uses only what every measured tree has, and the tree's own
-way of stepping its station (`Station.advance` where it exists)."""
+test (PYTHONPATH): prints one JSON line. Uses only what every measured tree has (under the module
+names of this tree, else of older ones), and the tree's own way of stepping its station
+(`Station.advance` where it exists)."""
 
 from __future__ import annotations
 
@@ -22,12 +23,17 @@ def _advance(station, simulator, t_end: float) -> None:
 
 def pick_attempts(attempts: int, seed: int) -> dict:
     """GR-ConvNet pick-and-place attempts in the 10-object grasping clutter: wall and simulated time."""
-    from drake_manip.evaluation.grasping import POLICIES, attempt_pick_and_place, objects_on_table
     from drake_manip.models.inference import GraspDetector
     from drake_manip.models.weights import load_grconvnet
     from drake_manip.scenario import load_scenario
-    from drake_manip.scenarios._protocol_cli import DEFAULT_AVERAGE_HALF_TURN, DEFAULT_WEIGHTS
     from drake_manip.station import build_station
+
+    try:
+        from drake_manip.protocols.grasping import POLICIES, attempt_pick_and_place, objects_on_table
+        from drake_manip.protocols.settings import DEFAULT_AVERAGE_HALF_TURN, DEFAULT_WEIGHTS
+    except ModuleNotFoundError:  # a tree from before drake_manip.protocols (e6820e8)
+        from drake_manip.evaluation.grasping import POLICIES, attempt_pick_and_place, objects_on_table
+        from drake_manip.scenarios._protocol_cli import DEFAULT_AVERAGE_HALF_TURN, DEFAULT_WEIGHTS
 
     scenario = load_scenario("grasping_cell")
     scenario.objects.count, scenario.objects.seed = 10, seed
@@ -55,7 +61,12 @@ def rl_steps(steps: int) -> dict:
 
     import torch
 
-    from drake_manip.rl.training import TrainConfig, Trainer, act_and_step
+    try:
+        from drake_manip.rl.acting import act_and_step
+        from drake_manip.rl.config import TrainConfig
+        from drake_manip.rl.trainer import Trainer
+    except ModuleNotFoundError:  # a tree from before rl/training.py was split (e6820e8)
+        from drake_manip.rl.training import TrainConfig, Trainer, act_and_step
 
     torch.set_num_threads(1)
     with tempfile.TemporaryDirectory() as out:

@@ -19,9 +19,9 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 
 from _report import write_report  # noqa: E402
 
-from drake_manip.evaluation.grasping import POLICIES, attempt_pick_and_place, objects_on_table  # noqa: E402
+from drake_manip.protocols.grasping import POLICIES, attempt_pick_and_place, objects_on_table  # noqa: E402
+from drake_manip.protocols.settings import DEFAULT_AVERAGE_HALF_TURN, DEFAULT_WEIGHTS  # noqa: E402
 from drake_manip.scenario import load_scenario  # noqa: E402
-from drake_manip.scenarios._protocol_cli import DEFAULT_AVERAGE_HALF_TURN, DEFAULT_WEIGHTS  # noqa: E402
 from drake_manip.station import build_station  # noqa: E402
 
 

@@ -29,8 +29,10 @@ import torch  # noqa: E402
 from _report import write_report  # noqa: E402
 
 from drake_manip.models.romannet import PRIMITIVES, RoManNet, heightmap_to_tensor  # noqa: E402
+from drake_manip.rl.acting import act_and_step  # noqa: E402
+from drake_manip.rl.config import TrainConfig  # noqa: E402
 from drake_manip.rl.replay import RankBasedReplay  # noqa: E402
-from drake_manip.rl.training import TrainConfig, Trainer, act_and_step  # noqa: E402
+from drake_manip.rl.trainer import Trainer  # noqa: E402
 
 
 def timed(fn, reps: int) -> float:

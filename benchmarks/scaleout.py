@@ -32,9 +32,12 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 from _report import write_report  # noqa: E402
 
 from drake_manip.parallel import run_episodes  # noqa: E402
+from drake_manip.protocols.results import outcomes  # noqa: E402
+from drake_manip.protocols.runner import run_one  # noqa: E402
+from drake_manip.protocols.settings import DEFAULT_WEIGHTS, RunSettings  # noqa: E402
 from drake_manip.rl.actors import ActorPool  # noqa: E402
-from drake_manip.rl.training import TrainConfig, Trainer  # noqa: E402
-from drake_manip.scenarios._protocol_cli import DEFAULT_WEIGHTS, RunSettings, outcomes, run_one  # noqa: E402
+from drake_manip.rl.config import TrainConfig  # noqa: E402
+from drake_manip.rl.trainer import Trainer  # noqa: E402
 
 HAS_RAY = importlib.util.find_spec("ray") is not None
 BACKENDS = [("in-process", 1, None), ("processes", 2, None), ("ray local", 1, "local"), ("ray local", 2, "local")]

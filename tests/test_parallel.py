@@ -2,13 +2,15 @@
 for seed, also when a worker dies mid-run after finishing its episode (which is reported); one
 worker's memory stays bounded over many episodes."""
 
+import os
+
 import numpy as np
 import pytest
 
 from drake_manip import parallel
 from drake_manip.parallel import WorkerDied, run_episodes
+from drake_manip.protocols.results import outcomes
 from drake_manip.scenarios import isolated
-from drake_manip.scenarios._protocol_cli import outcomes
 
 CRASH_SEED = 2  # of the isolated runs below: its worker dies once, after running it
 ISOLATED = ["--policy", "baseline", "--runs", "4", "--seed", "0"]

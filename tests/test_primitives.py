@@ -5,10 +5,10 @@ import numpy as np
 import pytest
 from pydrake.math import RigidTransform, RotationMatrix
 
-from drake_manip.evaluation.success import object_lifted, stack_height
 from drake_manip.primitives import run_primitive, tool_position
 from drake_manip.scenario import load_scenario
 from drake_manip.station import build_station
+from drake_manip.success import object_lifted, stack_height
 
 CUBE = 0.05
 

@@ -5,10 +5,10 @@ import numpy as np
 import pytest
 from pydrake.math import RigidTransform, RotationMatrix
 
-from drake_manip.evaluation.success import object_lifted
 from drake_manip.primitives import run_primitive
 from drake_manip.scenario import load_scenario
 from drake_manip.station import build_station
+from drake_manip.success import object_lifted
 
 CUBE = 0.05
 TARGET_INDEX, NEIGHBOUR_INDEX = 0, 1

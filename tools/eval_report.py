@@ -18,7 +18,7 @@ import collections
 import json
 from pathlib import Path
 
-from drake_manip.evaluation.rl_metrics import EpisodeLog, action_efficiency, summarize
+from drake_manip.rl.metrics import EpisodeLog, action_efficiency, summarize
 
 
 def report(path: Path, runs: list[EpisodeLog], label: str) -> str:

@@ -16,7 +16,7 @@ import numpy as np
 
 from drake_manip.checkpoint import load_checkpoint
 from drake_manip.models.romannet import PRIMITIVES
-from drake_manip.rl.training import CHECKPOINT
+from drake_manip.rl.trainer import CHECKPOINT
 
 
 def rates(primitive: np.ndarray, success: np.ndarray) -> str:

@@ -35,10 +35,11 @@ from scipy import ndimage
 from drake_manip import planning
 from drake_manip.envs import BlockStacking
 from drake_manip.envs.stacking import BLOCK_SIZE
-from drake_manip.evaluation.success import flat_levels, side_clearance, stack_columns
-from drake_manip.models.romannet import load_romannet
+from drake_manip.models.romannet import angle_bin, load_romannet
+from drake_manip.rl.acting import act_and_step, next_prev_q
 from drake_manip.rl.agent import Agent
-from drake_manip.rl.training import EVAL_STREAM, act_and_step, angle_bin, episode_seed, next_prev_q
+from drake_manip.rl.task_envs import EVAL_STREAM, episode_seed
+from drake_manip.success import flat_levels, side_clearance, stack_columns
 
 
 def cube_yaws(env: BlockStacking) -> np.ndarray:

@@ -7,7 +7,7 @@ Greedy policy (among the same action candidates as in training), the weights rel
 file at the start of every run and frozen during it, or with --online-learning trained on each
 step's own transition as the public code's test mode does (no replay), and with
 --avoid-repeated-failures not repeating a failed action on an unchanged heightmap; per case: completion rate,
-pick success and action efficiency (drake_manip.evaluation.rl_metrics). Arrangements run all 11 cases unless --case is given; clutter
+pick success and action efficiency (drake_manip.rl.metrics). Arrangements run all 11 cases unless --case is given; clutter
 tests on 30 objects by default (training used 10); stacking's picks turn square to the cube's faces unless
 --no-align-picks (BlockStacking.align_picks). Prints a table and writes JSON (--out, default
 beside the weights), kept current as runs finish ("complete": false until the last), so a stopped
@@ -27,13 +27,14 @@ from pathlib import Path
 from drake_manip.cli import int_at_least, nonnegative_float, positive_int
 from drake_manip.envs.arrangements import NUM_CASES
 from drake_manip.envs.stacking import BlockStacking
-from drake_manip.evaluation.rl_metrics import SIMULATION_FAILED, EpisodeLog, summarize
 from drake_manip.live_results import check_fresh, exclusive, make_folder, read_resumable, sha256, write_json
 from drake_manip.models.romannet import load_romannet
 from drake_manip.models.weights import WeightsError
 from drake_manip.parallel import add_arguments, check_backend, run_episodes
+from drake_manip.rl.config import TASKS
 from drake_manip.rl.evaluation import EvalSettings, run_test
-from drake_manip.rl.training import TASKS, append_card_section, card_path, command_line, metrics_table
+from drake_manip.rl.metrics import SIMULATION_FAILED, EpisodeLog, summarize
+from drake_manip.rl.model_card import append_card_section, card_path, command_line, metrics_table
 
 #: Test sizes per task when --num-objects is not given (the dissertation tests clutter removal on 30 objects).
 TEST_OBJECTS = {"clutter": 30, "stacking": 10, "suction": 10, "arrangements": 0}

@@ -10,7 +10,7 @@ learning_curve.csv/.png and TensorBoard events (tensorboard/). `--resume` contin
 from its last checkpoint with the stored settings (it loses at most one checkpoint interval and
 starts a new episode); flags given with it must match the stored run, except `--candidate-inset`
 and `--align-picks`, which change it from then on (announced, and kept in the checkpoint); `--iterations` is the
-total to reach. See drake_manip.rl.training.
+total to reach. See drake_manip.rl.trainer.
 
 By default one process acts and learns in turn: one iteration is one env step and one learning
 step. `--actors N` splits the two, Ape-X style (drake_manip.rl.actors, needs the [ray] extra): N
@@ -40,10 +40,10 @@ from drake_manip.live_results import exclusive, make_folder
 from drake_manip.parallel import RAY_HINT
 from drake_manip.rl.actors import SYNC_EVERY, ActorPool
 from drake_manip.rl.replay import ReplayFileError
-from drake_manip.rl.training import (
-    ANGLE_HEADS, BOOTSTRAPS, CHECKPOINT, EXPLORATIONS, NETWORKS, REWARDS, TASKS, RESUME_OVERRIDES, TrainConfig,
-    Trainer, stored_config,
+from drake_manip.rl.config import (
+    ANGLE_HEADS, BOOTSTRAPS, EXPLORATIONS, NETWORKS, REWARDS, TASKS, RESUME_OVERRIDES, TrainConfig, stored_config,
 )
+from drake_manip.rl.trainer import CHECKPOINT, Trainer
 
 #: Flags that set TrainConfig fields (same names); given with --resume they must match the stored run
 #: (RESUME_OVERRIDES excepted).

@@ -638,7 +638,7 @@ def check_scene(config: SyntheticConfig, scene: SyntheticScene, count: int | Non
     settled scene, on a planner station; one record per grasp with `lifted` the verdict."""
     from pydrake.math import RigidTransform
 
-    from drake_manip.evaluation.success import object_lifted
+    from drake_manip.success import object_lifted
     from drake_manip.objects import settle
     from drake_manip.primitives import run_primitive
     from drake_manip.station import build_station

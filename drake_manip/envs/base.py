@@ -60,12 +60,12 @@ from gymnasium import spaces
 from drake_manip import objects
 from drake_manip.camera import Workspace
 from drake_manip.ejection import EjectionGuard
-from drake_manip.evaluation.success import heightmap_changed, object_lifted
 from drake_manip.planning import PUSH_LENGTH
 from drake_manip.recovery import SimulationFailed, run_recoverable
-from drake_manip.snapshot import Recovery, Snapshot
 from drake_manip.scenario import Scenario, load_scenario
+from drake_manip.snapshot import Recovery, Snapshot
 from drake_manip.station import build_station
+from drake_manip.success import heightmap_changed, object_lifted
 
 PRIMITIVES = ("push", "pick", "place")
 N_ANGLES = 16

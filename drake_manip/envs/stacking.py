@@ -18,9 +18,9 @@ import numpy as np
 from scipy import ndimage
 
 from drake_manip.envs.base import FREE_HEIGHT, PrimitiveEnv, Transition, task_scenario
-from drake_manip.evaluation.success import stack_height, stack_height_from_depth
 from drake_manip.rl.reward import stacking_progress
 from drake_manip.scenario import Scenario
+from drake_manip.success import stack_height, stack_height_from_depth
 
 BLOCK_SIZE = 0.05       # m, the edge of the "cubes" object set
 ACTIONS_PER_LEVEL = 10  # default action cap: this many primitives per block to add

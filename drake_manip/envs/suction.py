@@ -19,8 +19,8 @@ import numpy as np
 
 from drake_manip.camera import Workspace
 from drake_manip.envs.base import ACTIONS_PER_OBJECT, PrimitiveEnv, Transition, task_scenario
-from drake_manip.evaluation.success import object_in_bin
 from drake_manip.scenario import BinConfig, Scenario
+from drake_manip.success import object_in_bin
 
 WALL_MARGIN = 0.01  # m: heightmap cells this close to a bin wall are left out of progress
 

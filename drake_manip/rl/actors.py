@@ -1,8 +1,8 @@
 """Ape-X-style experience collection for RoManNet: Ray actors step envs, the learner learns.
 
 Each actor is a Ray actor process (one CPU) that builds its own env and agent from the run's
-:class:`~drake_manip.rl.training.TrainConfig` and runs a :class:`~drake_manip.rl.training.Actor`
-on CPU. The learner, the :class:`~drake_manip.rl.training.Trainer` in this process, owns the
+:class:`~drake_manip.rl.config.TrainConfig` and runs a :class:`~drake_manip.rl.acting.Actor`
+on CPU. The learner, the :class:`~drake_manip.rl.trainer.Trainer` in this process, owns the
 rank-based prioritized replay, does every learning step and writes the checkpoints (it builds the
 env too, for the heightmap shapes and the model card, but does not step it):
 
@@ -40,9 +40,10 @@ from typing import Iterator
 import numpy as np
 
 from drake_manip.parallel import ray_session
-from drake_manip.rl.training import (
-    Actor, Experience, SimFailure, Trainer, TrainConfig, config_agent, config_env, config_explorer,
-)
+from drake_manip.rl.acting import Actor, Experience, SimFailure, config_agent, config_explorer
+from drake_manip.rl.config import TrainConfig
+from drake_manip.rl.task_envs import config_env
+from drake_manip.rl.trainer import Trainer
 
 #: Steps an actor takes between weight refreshes (fewer if its episode ends first).
 SYNC_EVERY = 4

@@ -13,15 +13,62 @@ from __future__ import annotations
 import dataclasses as dc
 from pathlib import Path
 
+import numpy as np
 import torch
 
-from drake_manip.evaluation.rl_metrics import EpisodeLog
-from drake_manip.models.romannet import load_romannet
+from drake_manip.envs import PrimitiveEnv
+from drake_manip.models.romannet import PRIMITIVES, load_romannet
 from drake_manip.models.weights import read_safetensors
+from drake_manip.rl.acting import act_and_step, next_prev_q, progress_reference, reward_spread, step_reward, step_transition
 from drake_manip.rl.agent import Agent
-from drake_manip.rl.training import (
-    REWARDS, EVAL_STREAM, episode_seed, make_task_env, reward_spread, run_greedy_episode,
-)
+from drake_manip.rl.candidates import REPEAT_RADIUS, env_candidates, failed_action_mask
+from drake_manip.rl.config import REWARDS
+from drake_manip.rl.metrics import SIMULATION_FAILED, EpisodeLog
+from drake_manip.rl.replay import RankBasedReplay
+from drake_manip.rl.task_envs import EVAL_STREAM, episode_ideal, episode_seed, make_task_env
+
+
+def run_greedy_episode(env: PrimitiveEnv, agent: Agent, task: str, seed: int, *,
+                       learn_reward: str | None = None, avoid_repeats: bool = False) -> EpisodeLog:
+    """One test run: reset with `seed`, act greedily until the episode ends, log every step. A step
+    whose simulation fails (e.g. a non-finite contact solve) ends the run as SIMULATION_FAILED:
+    not completed, and counted apart by `summarize`.
+
+    With `learn_reward` (one of REWARDS) the agent also learns online, as the public code's test
+    mode does: after every step one SGD step on that step's transition alone (no replay), so a pick
+    that failed on an unchanged scene is not repeated until the run gives up. The caller resets the
+    weights between runs.
+
+    With `avoid_repeats`, a failed step that left the heightmap unchanged is not tried again
+    (its primitive within REPEAT_RADIUS cells of its pixel) until the heightmap changes: frozen
+    weights on an unchanged scene choose the same action, which otherwise repeats until the run
+    gives up, as the grasping protocols' `untried` does for GR-ConvNet."""
+    obs, info = env.reset(seed=seed)
+    failed: list[tuple[int, int, int]] = []
+    log = EpisodeLog(episode_ideal(task, env, info))
+    buffer = RankBasedReplay(1, shape=env.obs_workspace.shape, with_prev_q=agent.model.pac) if learn_reward else None
+    rng = np.random.default_rng(seed)  # the one-transition buffer's draw
+    prev_q, done = None, False
+    while not done:
+        try:
+            exclude = failed_action_mask(obs["depth"].shape, failed, REPEAT_RADIUS) if failed else None
+            action, next_obs, terminated, truncated, next_info = act_and_step(env, agent, obs, info, prev_q,
+                                                                              exclude=exclude)
+        except RuntimeError as error:
+            log.done_reason, log.error = SIMULATION_FAILED, str(error)
+            break
+        if buffer is not None:
+            reward = step_reward(learn_reward, next_info, progress_reference(info))
+            buffer.add(step_transition(agent, obs, prev_q, action, next_info, reward, next_obs, terminated,
+                                       env_candidates(env, next_obs, next_info)))
+            agent.learn(buffer.sample(1, rng))
+        if avoid_repeats:
+            unchanged_failure = not (next_info["success"] or next_info["heightmap_changed"])
+            failed = failed + [(PRIMITIVES.index(action.primitive), action.row, action.col)] if unchanged_failure else []
+        prev_q, obs, info = next_prev_q(agent, action), next_obs, next_info
+        log.record(info["primitive"], info["success"], info["done_reason"], info["objects_ejected"], info["recoveries"])
+        done = terminated or truncated
+    return log
 
 
 @dc.dataclass(frozen=True)

@@ -2,7 +2,7 @@
 baseline ``R = X``.
 
 ``R_tp = W(Φ)·X·P``: W = 0.2 for push and 1 for pick and place, X = 1 when the primitive succeeded
-(decided by the caller, e.g. with :mod:`drake_manip.evaluation.success`), P ∈ [0, 1] the task
+(decided by the caller, e.g. with :mod:`drake_manip.success`), P ∈ [0, 1] the task
 progress after the action, measured from the depth heightmap. A drop in progress gives 0.
 
 ``R_tpg = max(R_tp, R_tp ⊛ G)`` as a per-pixel label map. We read ``R_tp`` as an impulse map, zero
@@ -29,7 +29,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from drake_manip.evaluation.success import stack_height_from_depth
+from drake_manip.success import stack_height_from_depth
 
 #: W(Φ): pushes only prepare the scene, so they earn a fifth of a pick's or a place's reward.
 PRIMITIVE_WEIGHTS = {"push": 0.2, "pick": 1.0, "place": 1.0}

@@ -7,7 +7,8 @@ is clear or 10 attempts in a row fail (section 5.6). Writes results.json to --ou
 
 from __future__ import annotations
 
-from drake_manip.scenarios._protocol_cli import parser, run_protocol
+from drake_manip.protocols.runner import run_protocol
+from drake_manip.protocols.settings import parser
 
 
 def main(argv: list[str] | None = None) -> dict:

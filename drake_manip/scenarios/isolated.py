@@ -5,7 +5,8 @@
 
 from __future__ import annotations
 
-from drake_manip.scenarios._protocol_cli import parser, run_protocol
+from drake_manip.protocols.runner import run_protocol
+from drake_manip.protocols.settings import parser
 
 
 def main(argv: list[str] | None = None) -> dict:

@@ -4,9 +4,9 @@ into the destination bin move it, and the emptied source makes the bins swap rol
 import numpy as np
 
 from drake_manip.envs import SuctionBinPicking
-from drake_manip.envs.suction import interior_mask
 from drake_manip.envs.base import FREE_HEIGHT
-from drake_manip.evaluation.success import object_in_bin
+from drake_manip.envs.suction import interior_mask
+from drake_manip.success import object_in_bin
 
 PICK, PLACE = 1, 2
 

@@ -7,7 +7,8 @@ import pytest
 from drake_manip.checkpoint import load_checkpoint
 from drake_manip.parallel import LOCAL_OBJECT_STORE_BYTES
 from drake_manip.rl.actors import ActorPool
-from drake_manip.rl.training import CHECKPOINT, TrainConfig, Trainer
+from drake_manip.rl.config import TrainConfig
+from drake_manip.rl.trainer import CHECKPOINT, Trainer
 
 TINY = TrainConfig(num_objects=2, object_set="cubes", channels=4, blocks=1, batch_size=2, replay_capacity=32,
                    curve_window=4)

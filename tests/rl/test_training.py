@@ -13,10 +13,12 @@ from safetensors import safe_open
 
 from drake_manip.checkpoint import load_checkpoint
 from drake_manip.models.romannet import PRIMITIVES, load_romannet
-from drake_manip.rl.training import (
-    CHECKPOINT, CURVE_CSV, CURVE_PNG, WEIGHTS, TrainConfig, Trainer, candidate_mask, card_path, config_env,
-    episode_seed, failed_action_mask, make_task_env, progress_reference, step_reward, stored_config,
-)
+from drake_manip.rl.acting import progress_reference, step_reward
+from drake_manip.rl.candidates import candidate_mask, failed_action_mask
+from drake_manip.rl.config import TrainConfig, stored_config
+from drake_manip.rl.model_card import card_path
+from drake_manip.rl.task_envs import config_env, episode_seed, make_task_env
+from drake_manip.rl.trainer import CHECKPOINT, CURVE_CSV, CURVE_PNG, WEIGHTS, Trainer
 
 TINY = TrainConfig(num_objects=2, object_set="cubes", channels=8, blocks=1, batch_size=2, replay_capacity=64,
                    curve_window=4)
@@ -138,8 +140,8 @@ def test_a_failed_simulation_drops_the_step_and_abandons_the_episode(runs, monke
 
 @pytest.mark.slow
 def test_a_greedy_test_run_whose_simulation_fails_ends_as_such(runs, monkeypatch):
-    from drake_manip.evaluation.rl_metrics import SIMULATION_FAILED, summarize
-    from drake_manip.rl.training import run_greedy_episode
+    from drake_manip.rl.metrics import SIMULATION_FAILED, summarize
+    from drake_manip.rl.evaluation import run_greedy_episode
 
     trainer = runs["trainer"]
 
@@ -154,7 +156,7 @@ def test_a_greedy_test_run_whose_simulation_fails_ends_as_such(runs, monkeypatch
 
 @pytest.mark.slow
 def test_a_test_run_learns_online_from_each_step_alone_and_a_frozen_one_does_not(runs, monkeypatch):
-    from drake_manip.rl.training import run_greedy_episode
+    from drake_manip.rl.evaluation import run_greedy_episode
 
     trainer = runs["trainer"]
     for learn_reward in ("tpg", None):

@@ -7,8 +7,8 @@ import sys
 
 import pytest
 
+from drake_manip.protocols.results import outcomes
 from drake_manip.scenarios import clutter
-from drake_manip.scenarios._protocol_cli import outcomes
 
 SHORT = ["--policy", "baseline", "--objects", "3", "--runs", "1"]
 
@@ -75,13 +75,13 @@ def test_failed_simulations_are_undone_recorded_and_the_run_goes_on(tmp_path, mo
 
 @pytest.mark.slow
 def test_resume_keeps_the_finished_runs_and_runs_only_the_new_ones(sequential, tmp_path, monkeypatch):
-    from drake_manip.scenarios import _protocol_cli
+    from drake_manip.protocols import runner
 
     results, path = sequential
     (tmp_path / "results.json").write_text(path.read_text())
     seeds_run = []
-    real = _protocol_cli.run_one
-    monkeypatch.setattr(_protocol_cli, "run_one", lambda settings, key, **kw: seeds_run.append(key) or real(settings, key, **kw))
+    real = runner.run_one
+    monkeypatch.setattr(runner, "run_one", lambda settings, key, **kw: seeds_run.append(key) or real(settings, key, **kw))
     resumed = clutter.main([*SHORT[:-1], "2", "--resume", "--out", str(tmp_path)])
     assert seeds_run == [("baseline", 1)]  # run 0 came from the file
     assert resumed["runs_finished"] == 2 and {a["run"] for a in resumed["attempts"]} == {0, 1}
@@ -98,14 +98,14 @@ def test_resume_refuses_results_of_other_settings_naming_them(sequential, tmp_pa
 
 
 def test_a_finished_results_file_is_kept_unless_resumed_or_overwritten(sequential, tmp_path, monkeypatch):
-    from drake_manip.scenarios import _protocol_cli
+    from drake_manip.protocols import runner
 
     finished = sequential[1].read_text()
     (tmp_path / "results.json").write_text(finished)
     with pytest.raises(SystemExit, match="results.json exists: pass --resume .*, --overwrite to replace it"):
         clutter.main(["--policy", "baseline", "--objects", "1", "--runs", "1", "--out", str(tmp_path)])
     assert (tmp_path / "results.json").read_text() == finished
-    monkeypatch.setattr(_protocol_cli, "run_one", lambda settings, key, **kw: [])  # no simulation needed here
+    monkeypatch.setattr(runner, "run_one", lambda settings, key, **kw: [])  # no simulation needed here
     replaced = clutter.main(["--policy", "baseline", "--objects", "1", "--runs", "1", "--overwrite", "--out", str(tmp_path)])
     assert replaced["objects_per_run"] == 1 and json.loads((tmp_path / "results.json").read_text()) == replaced
 
@@ -147,9 +147,9 @@ def test_wrong_weights_are_refused_before_any_run_starts(tmp_path, monkeypatch):
 
     from drake_manip.models.grconvnet import GRConvNet
     from drake_manip.models.weights import read_metadata, save_weights
-    from drake_manip.scenarios import _protocol_cli
+    from drake_manip.protocols import runner
 
-    monkeypatch.setattr(_protocol_cli, "run_episodes", lambda *a, **kw: pytest.fail("a run started"))
+    monkeypatch.setattr(runner, "run_episodes", lambda *a, **kw: pytest.fail("a run started"))
     garbage = tmp_path / "garbage.safetensors"
     garbage.write_bytes(b"\x00" * 64)
     header = read_metadata(save_weights(GRConvNet(channels=8), tmp_path / "real.safetensors"))

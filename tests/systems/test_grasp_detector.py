@@ -20,7 +20,7 @@ BOX_SIZE = np.array([0.1310, 0.0480, 0.0450])
 def station():
     from drake_manip.models.inference import GraspDetector
     from drake_manip.models.weights import load_grconvnet
-    from drake_manip.scenarios._protocol_cli import DEFAULT_AVERAGE_HALF_TURN, DEFAULT_WEIGHTS
+    from drake_manip.protocols.settings import DEFAULT_AVERAGE_HALF_TURN, DEFAULT_WEIGHTS
 
     scenario = load_scenario("grasping_cell")
     scenario.objects.set, scenario.objects.count, scenario.objects.seed = "household", 1, BOX_SEED

@@ -12,7 +12,7 @@ from pydrake.systems.primitives import ConstantValueSource
 import drake_manip
 from drake_manip.models.romannet import PRIMITIVES, RoManNet, best_action, load_romannet
 from drake_manip.rl.agent import Agent
-from drake_manip.rl.training import candidate_mask
+from drake_manip.rl.candidates import candidate_mask
 from drake_manip.scenario import load_scenario
 from drake_manip.station import build_station
 from drake_manip.systems.romannet_policy import RoManNetPolicy

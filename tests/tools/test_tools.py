@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 from drake_manip.checkpoint import save_checkpoint
-from drake_manip.rl.training import CHECKPOINT
+from drake_manip.rl.trainer import CHECKPOINT
 
 ROOT = Path(__file__).resolve().parents[2]
 

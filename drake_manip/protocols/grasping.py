@@ -20,11 +20,11 @@ from typing import Callable
 import numpy as np
 from scipy import ndimage
 
-from drake_manip.evaluation.success import heightmap_changed, object_in_bin, object_lifted
 from drake_manip.grasp import RobotGrasp
 from drake_manip.planning import FINGERTIP_BELOW_TCP, PLACE_FINGERTIP_HEIGHT, pick_tcp_height
 from drake_manip.recovery import SimulationFailed, recoverable, run_recoverable
 from drake_manip.snapshot import Recovery, Snapshot
+from drake_manip.success import heightmap_changed, object_in_bin, object_lifted
 
 Policy = Callable[[object, object], list[RobotGrasp]]  # candidates, best first
 SIMULATION_FAILED = "simulation failed"  # the outcome of an attempt whose simulation failed on its retry too

@@ -5,7 +5,7 @@ import math
 import numpy as np
 import pytest
 
-from drake_manip.evaluation.rl_metrics import (
+from drake_manip.rl.metrics import (
     EpisodeLog, action_efficiency, completion_rate, ideal_actions, learning_curve, pick_success, summarize,
 )
 

@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from drake_manip.evaluation.success import (
+from drake_manip.success import (
     heightmap_changed,
     object_in_bin,
     object_lifted,

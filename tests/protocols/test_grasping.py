@@ -7,9 +7,9 @@ import numpy as np
 import pytest
 
 from drake_manip.camera import Workspace
-from drake_manip.evaluation.grasping import CHANGE_RADIUS, BASKET_RIM_CLEARANCE, _release_height, still_failing, untried
 from drake_manip.grasp import RobotGrasp
 from drake_manip.planning import FINGERTIP_BELOW_TCP, PLACE_FINGERTIP_HEIGHT, pick_tcp_height
+from drake_manip.protocols.grasping import CHANGE_RADIUS, BASKET_RIM_CLEARANCE, _release_height, still_failing, untried
 from drake_manip.scenario import load_scenario
 
 
@@ -59,7 +59,7 @@ def test_when_everything_failed_the_candidates_are_tried_again():
 
 
 def test_summary_counts_failed_simulations_apart():
-    from drake_manip.evaluation.grasping import Attempt, simulation_failure, summarize
+    from drake_manip.protocols.grasping import Attempt, simulation_failure, summarize
 
     ok = Attempt(0, 0, "baseline", {}, "done", True, True, "box_0", {"pick": 1.0}, "in basket")
     summary = summarize([ok, simulation_failure(0, 1, "baseline", RuntimeError("NaN"))])["baseline"]

@@ -1,0 +1,129 @@
+"""The grasping protocols' settings: their command-line flags, the picklable `RunSettings` every
+run is rebuilt from, checked here before any worker starts, and the cell of one run."""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses as dc
+from pathlib import Path
+
+from drake_manip.cli import nonnegative_float, positive_int
+from drake_manip.parallel import TASKS_PER_WORKER, add_arguments, check_backend
+from drake_manip.protocols.grasping import POLICIES
+from drake_manip.scenario import load_scenario
+
+
+DEFAULT_WEIGHTS = Path(__file__).resolve().parents[1] / "models" / "pretrained" / "grconvnet_v2_rgbd_drake.safetensors"
+#: The shipped weights were chosen and measured with half-turn averaging (their model card).
+DEFAULT_AVERAGE_HALF_TURN = True
+
+
+def parser(description: str, *, objects: int, runs: int) -> argparse.ArgumentParser:
+    p = argparse.ArgumentParser(description=description)
+    p.add_argument("--objects", type=positive_int, default=objects,
+                   help=f"objects per run (default {objects}; at most what the workspace holds side by side)")
+    p.add_argument("--runs", type=positive_int, default=runs, help=f"runs (default {runs})")
+    p.add_argument("--seed", type=int, default=0, help="base seed; run i uses seed + i")
+    p.add_argument("--arm", choices=("ur5e", "baxter"), default="ur5e")
+    p.add_argument("--object-set", default="household",
+                   choices=("toy_blocks", "cubes", "household", "adversarial"))
+    p.add_argument("--policy", choices=(*POLICIES, "both"), default="grconvnet",
+                   help="grasp policy; 'both' runs GR-ConvNet and the baseline on the same seeds")
+    p.add_argument("--weights", type=Path, default=DEFAULT_WEIGHTS, help="GR-ConvNet safetensors file")
+    p.add_argument("--average-half-turn", action=argparse.BooleanOptionalAction, default=DEFAULT_AVERAGE_HALF_TURN,
+                   help="average GR-ConvNet's maps with those of the image turned 180 degrees (twice the "
+                        "inference; default on, as the shipped weights were measured)")
+    p.add_argument("--calibration", type=Path, default=None,
+                   help="camera pose fitted by scenarios.calibration (default: the true pose)")
+    p.add_argument("--max-failures", type=positive_int, default=10, help="failed attempts in a row that end a run")
+    p.add_argument("--perturb", type=nonnegative_float, default=0.0, metavar="EPS",
+                   help="move every drop pose by up to EPS (m and rad, seeded by the run's seed): the same "
+                        "scenes with other contact histories, to show that results do not hinge on the last bit")
+    p.add_argument("--out", type=Path, default=None, help="output folder")
+    earlier = p.add_mutually_exclusive_group()
+    earlier.add_argument("--resume", action="store_true",
+                         help="keep the runs already in OUT/results.json (same settings, any --runs) and run the rest")
+    earlier.add_argument("--overwrite", action="store_true",
+                         help="replace an earlier OUT/results.json (without it, or --resume, one is refused)")
+    p.add_argument("--save-images", action="store_true", help="save each frame with the chosen grasp drawn")
+    p.add_argument("--meshcat", action="store_true",
+                   help=f"show the run live in Meshcat (--workers 1 only; beyond {TASKS_PER_WORKER} runs each "
+                        "recycled worker process serves its own Meshcat and prints its URL)")
+    p.add_argument("--record", action="store_true",
+                   help="save a self-contained Meshcat HTML replay (--workers 1 only)")
+    add_arguments(p)
+    return p
+
+
+@dc.dataclass(frozen=True)
+class RunSettings:
+    """Everything a run needs besides its (policy, seed): small and picklable, so that any worker
+    process rebuilds the same cell from it."""
+
+    arm: str
+    object_set: str
+    objects: int
+    clutter: bool
+    base_seed: int
+    max_failures: int
+    weights: Path
+    X_WC: object | None  # calibrated camera pose (RigidTransform); None keeps the true pose
+    images: Path | None  # folder for annotated frames; None saves none
+    average_half_turn: bool = DEFAULT_AVERAGE_HALF_TURN  # GraspDetector's option: maps averaged with the input turned 180°
+    perturb: float = 0.0  # m and rad: drop poses moved by up to this much (`Station.spawn_objects`)
+
+
+def protocol_scenario(settings: RunSettings, seed: int):
+    """The cell of the run seeded `seed`: the settings' arm, objects and drop box, with a basket."""
+    scenario = load_scenario("baxter_bench" if settings.arm == "baxter" else "grasping_cell")
+    if scenario.workspace.basket is None:
+        from drake_manip.scenario import BinConfig
+
+        scenario.workspace.basket = BinConfig(name="basket", center_xy=[0.35, -0.62],
+                                              inner_size=[0.25, 0.25, 0.1], wall=0.01)
+    scenario.objects.set, scenario.objects.count = settings.object_set, settings.objects
+    scenario.objects.seed, scenario.objects.drop_box = seed, settings.clutter
+    return scenario
+
+
+def run_settings(args, objects_per_run: int, clutter: bool, out: Path) -> RunSettings:
+    """Check the flags and read the files a run needs, here, before any worker starts."""
+    if args.meshcat or args.record:
+        args.workers = args.workers or 1  # one simulation at a time, in this process
+    if (args.meshcat or args.record) and ((args.workers or 1) > 1 or args.ray_address):
+        raise SystemExit("--meshcat and --record show one simulation at a time: "
+                         "use them with --workers 1 and without --ray-address")
+    try:
+        check_backend(args.workers, args.ray_address)
+    except (ValueError, ImportError) as e:
+        raise SystemExit(str(e)) from None
+    if args.policy in ("grconvnet", "both"):
+        check_weights(args.weights)
+    X_WC = None
+    if args.calibration is not None:
+        from drake_manip.scenarios.calibration import load_calibrated_pose
+
+        X_WC = load_calibrated_pose(args.calibration)
+    settings = RunSettings(arm=args.arm, object_set=args.object_set, objects=objects_per_run, clutter=clutter,
+                           base_seed=args.seed, max_failures=args.max_failures, weights=args.weights.resolve(),
+                           average_half_turn=args.average_half_turn, perturb=args.perturb,
+                           X_WC=X_WC, images=out.resolve() if args.save_images else None)
+    workspace = protocol_scenario(settings, args.seed).workspace
+    if objects_per_run > workspace.capacity():
+        raise SystemExit(f"--objects {objects_per_run}: the {args.arm} cell's workspace holds at most "
+                         f"{workspace.capacity()} objects side by side")
+    return settings
+
+
+def check_weights(path: Path) -> None:
+    """Load the GR-ConvNet weights once here, so that a missing or wrong file (not safetensors, another
+    architecture, tensors of the wrong shape) is refused before any run starts, naming the file."""
+    from drake_manip.models.weights import WeightsError, load_grconvnet
+
+    if not path.exists():
+        raise SystemExit(f"weights file {path} not found; train one with training/train_grconvnet.py "
+                         "or pass --weights")
+    try:
+        load_grconvnet(path)
+    except WeightsError as e:
+        raise SystemExit(f"--weights: {e}") from None
