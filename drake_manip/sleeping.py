@@ -13,8 +13,8 @@ so a station without one behaves as before.
 
 What "near" means is generous on purpose: a sleeper is woken when the end effector's box (grown by
 the distance the tool covers in LOOKAHEAD_S, plus WAKE_MARGIN) or the bounding sphere of a moving
-object (likewise grown) reaches its own bounding sphere. An object must rest
-for REST_TIME_S before it sleeps, so one tipping over or rolling slowly is never frozen mid-way.
+object (likewise grown) reaches its own bounding sphere. An object must rest for REST_TIME_S
+before it sleeps, so one tipping over or rolling slowly is never frozen mid-way.
 """
 
 from __future__ import annotations
@@ -37,8 +37,8 @@ class Sleeper:
 
     `tool_box` (centre p_TB, half extents) is the box in the tool frame T that holds the end
     effector (gripper palm and open fingers, or the suction cup). The sleeper keeps only how long
-    each object has been at rest; whether it sleeps is the context's own lock state (and its
-    collision filter), so restoring a context snapshot restores it too.
+    each object has been at rest; whether an object sleeps is the context's own lock state, which
+    a `drake_manip.snapshot.Snapshot` restores (and then calls `resync` for the collision filter).
     """
 
     def __init__(self, station, tool_box: tuple[np.ndarray, np.ndarray]):
@@ -55,8 +55,8 @@ class Sleeper:
         self._rest_since = np.full(len(self._bodies), np.inf)
         self._last_time = -np.inf
         self._geometries = [list(plant.GetCollisionGeometriesForBody(b)) for b in self._bodies]
-        anchored = [plant.get_body(BodyIndex(i)) for i in range(plant.num_bodies())]
-        self._fixtures = [g for b in anchored if plant.IsAnchored(b) for g in plant.GetCollisionGeometriesForBody(b)]
+        bodies = [plant.get_body(BodyIndex(i)) for i in range(plant.num_bodies())]
+        self._fixtures = [g for b in bodies if plant.IsAnchored(b) for g in plant.GetCollisionGeometriesForBody(b)]
         self._filters = []  # the last filter declarations made: a restored snapshot may hold any of them
         self._filtered: frozenset[int] = frozenset()
         self.locks = 0   # how many times an object was put to sleep (for benchmarks and tests)

@@ -88,15 +88,16 @@ def test_evaluation_reports_metrics_and_extends_the_model_card(killed_and_resume
     report_path = tmp_path / "eval.json"
     script("training/evaluate_romannet.py").main(["--weights", str(out / "romannet.safetensors"), "--task", "clutter", "--num-objects", "2",
                        "--object-set", "cubes", "--runs", "1", "--max-actions", "2", "--out", str(report_path),
-                       "--card", "--avoid-repeated-failures"])
+                       "--card", "--avoid-repeated-failures", "--perturb", "1e-6"])
     report = json.loads(report_path.read_text())
-    assert report["avoid_repeated_failures"] is True
+    assert report["avoid_repeated_failures"] is True and report["perturb"] == 1e-6
     metrics = report["results"]["clutter"]
     assert metrics["runs"] == 1 and 1 <= metrics["actions"] <= 2
     assert set(metrics) >= {"completion_rate", "pick_success", "action_efficiency"}
     printed = capsys.readouterr().out
     assert "completion_rate" in printed
     run = report["runs"][0]
+    assert run["recoveries"] == []  # no failed simulation in this short run
     picks = [s for p, s in zip(run["primitives"], run["successes"]) if p == "pick"]
     assert f"clutter run 1/1: {run['done_reason']} after {len(run['primitives'])} actions, " \
            f"{sum(picks)}/{len(picks)} picks successful" in printed  # a stopped evaluation keeps its figures
@@ -156,6 +157,8 @@ def test_nonsense_counts_are_refused_naming_the_flag(script, capsys, tmp_path):
         (evaluate.main, ["--weights", str(weights), "--task", "clutter", "--runs", "-1"], "--runs: expected an integer >= 1, got '-1'"),
         (evaluate.main, ["--weights", str(weights), "--task", "clutter", "--num-objects", "0"],
          "--num-objects: expected an integer >= 1, got '0'"),  # was read as "not given": 30 objects
+        (evaluate.main, ["--weights", str(weights), "--task", "clutter", "--perturb", "-1e-6"],
+         "--perturb: expected a finite number >= 0, got '-1e-6'"),
     ]:
         with pytest.raises(SystemExit):
             main(flags)
