@@ -37,6 +37,7 @@ from drake_manip.cell import FINGER_JOINTS, PALM_HEIGHT, add_cell_models, plant_
 from drake_manip.planning import MotionPlanner, PrimitiveRequest
 from drake_manip.robots import ArmModel, offline_parser
 from drake_manip.scenario import BinConfig, Scenario
+from drake_manip.ejection import MAX_SPEED_M_S, MAX_SPIN_RAD_S
 from drake_manip.sleeping import Sleeper
 from drake_manip.snapshot import Recovery, Snapshot
 from drake_manip.systems.arm_interface import arm_interface
@@ -50,6 +51,7 @@ RENDERER = "vtk"
 DROP_BOX_HEIGHT = 0.3  # taller than the pile of dropped objects, so none escapes over the walls
 CHECK_PERIOD = 0.05    # s: simulated time between the station's checks (sleeping, primitive results)
 SPAWN_TRIES = 3        # drops of a scene tried before spawning gives up
+FLOOR_DEPTH = 0.75     # m: the floor's top below the table's (assets/table.sdf)
 
 
 @dc.dataclass
@@ -70,6 +72,7 @@ class Station:
     X_WC: RigidTransform
     bins: dict[str, BinConfig]
     sleeper: Sleeper | None = None  # puts resting objects to sleep between advances (scenario.simulator.sleeping)
+    escaped: int = 0  # objects `park_escaped` took out of the scene
 
     def create_simulator(self) -> Simulator:
         """A Simulator on a fresh context, with the arm commanded to hold its start pose."""
@@ -107,9 +110,39 @@ class Station:
             self.between_advances(context)
 
     def between_advances(self, context) -> None:
-        """What the station does between two simulator advances: wake and put objects to sleep."""
+        """What the station does between two simulator advances: take out of the scene any object
+        that left the cell, wake and put objects to sleep."""
+        self.park_escaped(context)
         if self.sleeper is not None:
             self.sleeper.update(context)
+
+    def park_escaped(self, context) -> list[int]:
+        """Park (`objects.park`) every object off the table that moves faster than the ejection
+        limits (`drake_manip.ejection`) or has left the floor: in a clutter run a sphere knocked off
+        the table spun up to 1,180 rad/s on the floor, rolled off it 150 m away and turned the
+        state non-finite at every attempt after. An object resting on the floor stays. Returns
+        the objects parked."""
+        plant_context = self.plant.GetMyMutableContextFromRoot(context)
+        ws = self.scenario.workspace
+        lo, hi = ws.table_xy()
+        parked = []
+        for i in range(len(self.objects)):
+            body = self.object_body(i)
+            if body.is_locked(plant_context):
+                continue
+            p_WO = body.EvalPoseInWorld(plant_context).translation()
+            on_table = bool(np.all(p_WO[:2] >= lo) and np.all(p_WO[:2] <= hi) and p_WO[2] > ws.table_height - 0.1)
+            if on_table:
+                continue
+            V = body.EvalSpatialVelocityInWorld(plant_context)
+            too_fast = not (np.linalg.norm(V.translational()) <= MAX_SPEED_M_S
+                            and np.linalg.norm(V.rotational()) <= MAX_SPIN_RAD_S)
+            off_floor = p_WO[2] < ws.table_height - FLOOR_DEPTH - 0.1 or not np.all(np.isfinite(p_WO))
+            if too_fast or off_floor:
+                objects.park(self.plant, plant_context, body, i)
+                parked.append(i)
+        self.escaped += len(parked)
+        return parked
 
     def motion_planner(self):
         """The MotionPlanner of a station built with its planner."""

@@ -166,3 +166,31 @@ def test_an_object_knocked_off_the_table_comes_to_rest_on_the_floor():
     v = station.object_body(0).EvalSpatialVelocityInWorld(plant_context).translational()
     assert p[2] == pytest.approx(ws.table_height - 0.75 + CUBE / 2, abs=2e-3)
     assert np.linalg.norm(v) < 0.01
+
+
+def test_objects_that_left_the_cell_are_parked_and_those_on_the_floor_stay():
+    from pydrake.multibody.math import SpatialVelocity
+
+    from drake_manip.objects import p_WPark0
+
+    scenario = load_scenario("rl_cell")
+    scenario.objects.set, scenario.objects.count, scenario.objects.drop_box = "cubes", 3, False
+    station = build_station(scenario)
+    simulator = station.create_simulator()
+    context = simulator.get_mutable_context()
+    plant_context = station.plant.GetMyMutableContextFromRoot(context)
+    z_floor = scenario.workspace.table_height - 0.75
+    poses = {0: [0.5, 0.0, 0.03], 1: [1.5, 1.5, z_floor + 0.03], 2: [-30.0, 40.0, -5.0]}  # table, floor, gone
+    for i, p in poses.items():
+        station.plant.SetFreeBodyPose(plant_context, station.object_body(i), RigidTransform(p))
+    station.plant.SetFreeBodySpatialVelocity(plant_context, station.object_body(1), SpatialVelocity(
+        [0.0, 0.0, 0.5], [0.0, 0.0, 0.0]))  # rolling on the floor, slower than the ejection limits
+    assert station.park_escaped(context) == [2]
+    station.plant.SetFreeBodySpatialVelocity(plant_context, station.object_body(1), SpatialVelocity(
+        [0.0, 0.0, 500.0], [0.0, 0.0, 0.0]))  # spun up by the solver, off the table
+    station.plant.SetFreeBodySpatialVelocity(plant_context, station.object_body(0), SpatialVelocity(
+        [0.0, 0.0, 500.0], [0.0, 0.0, 0.0]))  # on the table: the envs' ejection guard decides there
+    assert station.park_escaped(context) == [1] and station.escaped == 2
+    assert station.object_body(2).is_locked(plant_context)
+    p = station.object_body(2).EvalPoseInWorld(plant_context).translation()
+    assert p[1] >= p_WPark0[1]
