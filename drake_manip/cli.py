@@ -4,6 +4,7 @@ is read (argparse then names the flag: "argument --runs: expected an integer >= 
 from __future__ import annotations
 
 import argparse
+from pathlib import Path
 from typing import Callable
 
 
@@ -30,12 +31,29 @@ positive_int = int_at_least(1)
 nonnegative_int = int_at_least(0)
 
 
-def nonnegative_float(text: str) -> float:
-    """An argparse type: a finite number >= 0 (a size such as --perturb's)."""
+def _finite_float(text: str, positive: bool) -> float:
+    """`text` as a finite number >= 0 (> 0 when `positive`), else argparse.ArgumentTypeError."""
+    expected = "a number > 0" if positive else "a number >= 0"
     try:
         value = float(text)
     except ValueError:
-        raise argparse.ArgumentTypeError(f"expected a number >= 0, got {text!r}") from None
-    if not (value >= 0 and value < float("inf")):
-        raise argparse.ArgumentTypeError(f"expected a finite number >= 0, got {text!r}")
+        raise argparse.ArgumentTypeError(f"expected {expected}, got {text!r}") from None
+    if not (value >= 0 and value < float("inf")) or (positive and value == 0):
+        raise argparse.ArgumentTypeError(f"expected a finite {expected[2:]}, got {text!r}")
     return value
+
+
+def nonnegative_float(text: str) -> float:
+    """An argparse type: a finite number >= 0 (a size such as --perturb's)."""
+    return _finite_float(text, positive=False)
+
+
+def positive_float(text: str) -> float:
+    """An argparse type: a finite number > 0 (a scale factor)."""
+    return _finite_float(text, positive=True)
+
+
+def absolute_path(text: str) -> str:
+    """An argparse type: the path made absolute, so that worker processes and a resumed run started
+    elsewhere find the same folder."""
+    return str(Path(text).resolve())

@@ -1,4 +1,5 @@
-"""Object sets for Drake scenes: toy blocks, cubes, household primitives, procedural adversarial shapes.
+"""Object sets for Drake scenes: toy blocks, cubes, household primitives, procedural adversarial
+shapes, and the user's meshes (built by `drake_manip.mesh_objects`).
 
 Every object is one SDFormat model holding one free body named ``BODY_NAME`` ("body"), whose
 collision geometry is a set of convex pieces (Drake cylinders and spheres, or OBJ hulls with
@@ -35,12 +36,13 @@ from scipy.spatial import ConvexHull
 from drake_manip.cache import cache_dir as project_cache_dir
 from drake_manip.robots import offline_parser
 
-OBJECT_SETS = ("toy_blocks", "cubes", "household", "adversarial")
+OBJECT_SETS = ("toy_blocks", "cubes", "household", "adversarial")  # generated here
+MESH_SET = "meshes"  # the user's meshes of a folder (drake_manip.mesh_objects)
 TOY_BLOCK_KINDS = (
     "triangle", "arch", "polygon_slab", "flat_slab", "cube", "pillar", "half_cylinder", "cylinder",
 )
 BODY_NAME = "body"
-DENSITY_KG_M3 = {"toy_blocks": 650.0, "cubes": 650.0, "household": 500.0, "adversarial": 700.0}
+DENSITY_KG_M3 = {"toy_blocks": 650.0, "cubes": 650.0, "household": 500.0, "adversarial": 700.0, "meshes": 500.0}
 
 # Contact material shared by every object (and the drop box). SAP models dissipation with the
 # relaxation time (for point and hydroelastic contact alike); the lagged/similar approximations
@@ -348,13 +350,14 @@ def _model_sdf(name: str, link: str, shapes_B: list[tuple], M_BBo_B: SpatialIner
 
 
 def _spec(name: str, kind: str, pieces: list[_Piece], density: float, rgba, *,
-          overlapping: bool = False) -> ObjectSpec:
+          overlapping: bool = False, margin: float | None = None) -> ObjectSpec:
     """Centre the pieces on their bounding box (frame B), write hull meshes, compute the mass
     properties (exact for disjoint pieces, grid-integrated for overlapping hulls), emit SDFormat.
     Boxes become 8-vertex hulls: the same solid, but Drake meshes a compliant Box finely along
     its medial axis and a hull as one tetrahedron per face triangle, so a resting box gives 40-70 %
     of the contact quadrature points (see scenario.PlantSettings) and still rests.
-    Overlapping (adversarial) hulls get no hydroelastic margin (see HYDROELASTIC_MARGIN_M)."""
+    `margin` None gives HYDROELASTIC_MARGIN_M, or none for overlapping (adversarial) hulls (see
+    HYDROELASTIC_MARGIN_M)."""
     points = np.vstack([_piece_points(p) for p in pieces])
     p_SB = (points.min(axis=0) + points.max(axis=0)) / 2
     X_BS = RigidTransform(-p_SB)
@@ -368,41 +371,57 @@ def _spec(name: str, kind: str, pieces: list[_Piece], density: float, rgba, *,
             shapes_B.append((Convex(str(_write_obj(hull))), RigidTransform()))
     M_BBo_B = _union_inertia(hulls_B, density) if overlapping else _partition_inertia(shapes_B, density)
     p_BV = points - p_SB
-    margin = 0.001  # makes half_height and radius conservative
+    if margin is None:
+        margin = 0.0 if overlapping else HYDROELASTIC_MARGIN_M
+    pad = 0.001  # makes half_height and radius conservative
     return ObjectSpec(
         name=name,
-        sdf=_model_sdf(name, BODY_NAME, shapes_B, M_BBo_B, rgba,
-                       margin=0.0 if overlapping else HYDROELASTIC_MARGIN_M),
+        sdf=_model_sdf(name, BODY_NAME, shapes_B, M_BBo_B, rgba, margin=margin),
         mass=M_BBo_B.get_mass(),
-        half_height=float(np.abs(p_BV[:, 2]).max()) + margin,
-        radius=float(np.linalg.norm(p_BV[:, :2], axis=1).max()) + margin,
+        half_height=float(np.abs(p_BV[:, 2]).max()) + pad,
+        radius=float(np.linalg.norm(p_BV[:, :2], axis=1).max()) + pad,
         kind=kind,
     )
 
 
-def _color(index: int) -> tuple[float, float, float, float]:
+def object_color(index: int) -> tuple[float, float, float, float]:
     """Distinct, saturated colour for the index-th object (golden-ratio steps around the hue circle)."""
     r, g, b = colorsys.hsv_to_rgb((0.07 + 0.618034 * index) % 1.0, 0.75, 0.9)
     return (round(r, 4), round(g, 4), round(b, 4), 1.0)
 
 
+def hull_object(name: str, kind: str, hulls: list[np.ndarray], density: float, rgba, *,
+                margin: float) -> ObjectSpec:
+    """One object whose collision and visual geometry is the union of the convex hulls of the
+    point sets `hulls` (overlap allowed, mass properties grid-integrated), with that hydroelastic
+    margin: the pieces of a user's mesh (`drake_manip.mesh_objects`)."""
+    return _spec(name, kind, [_Piece(p_SV=p) for p in hulls], density, rgba, overlapping=True, margin=margin)
+
+
 def toy_block(kind: str, name: str, rgba=None) -> ObjectSpec:
     """One toy block of the given kind (one of TOY_BLOCK_KINDS), e.g. for hand-made arrangements."""
     pieces = _toy_block_pieces(kind)
-    return _spec(name, kind, pieces, DENSITY_KG_M3["toy_blocks"], rgba or _color(TOY_BLOCK_KINDS.index(kind)))
+    return _spec(name, kind, pieces, DENSITY_KG_M3["toy_blocks"], rgba or object_color(TOY_BLOCK_KINDS.index(kind)))
 
 
 def make_objects(object_set: str, count: int, rng: np.random.Generator, *,
-                 difficulty: float = 0.5) -> list[ObjectSpec]:
+                 difficulty: float = 0.5, meshes=None) -> list[ObjectSpec]:
     """Build `count` objects of one set, named "<kind>_<i>", with distinct colours.
 
     toy_blocks cycles through a random permutation of TOY_BLOCK_KINDS (so every kind appears once
-    per 8 objects); adversarial draws one shape seed per object from `rng` and uses `difficulty`.
+    per 8 objects); adversarial draws one shape seed per object from `rng` and uses `difficulty`;
+    meshes needs `meshes`, a `mesh_objects.MeshFolder`, and cycles through its usable meshes.
     """
-    if object_set not in OBJECT_SETS:
-        raise ValueError(f"unknown object set {object_set!r}; valid sets: {', '.join(OBJECT_SETS)}")
+    if object_set not in (*OBJECT_SETS, MESH_SET):
+        raise ValueError(f"unknown object set {object_set!r}; valid sets: {', '.join((*OBJECT_SETS, MESH_SET))}")
     if count <= 0:
         raise ValueError(f"count must be positive, got {count}")
+    if object_set == MESH_SET:
+        if meshes is None:
+            raise ValueError("the meshes object set needs meshes=MeshFolder(folder, ...)")
+        from drake_manip.mesh_objects import mesh_objects
+
+        return mesh_objects(meshes, count, rng)
     density = DENSITY_KG_M3[object_set]
     order = rng.permutation(len(TOY_BLOCK_KINDS)) if object_set == "toy_blocks" else None
     specs = []
@@ -418,7 +437,7 @@ def make_objects(object_set: str, count: int, rng: np.random.Generator, *,
         else:
             kind, overlapping = "adversarial", True
             pieces = _adversarial_pieces(int(rng.integers(2**32)), difficulty)
-        specs.append(_spec(f"{kind}_{i}", kind, pieces, density, _color(i), overlapping=overlapping))
+        specs.append(_spec(f"{kind}_{i}", kind, pieces, density, object_color(i), overlapping=overlapping))
     return specs
 
 

@@ -137,7 +137,11 @@ class WorkspaceConfig:
 
 @dc.dataclass
 class ObjectsConfig:
-    """Which object set, how many, the seed, where they are dropped and whether into a drop box."""
+    """Which object set, how many, the seed, where they are dropped and whether into a drop box.
+
+    The "meshes" set reads the mesh files of `meshes_dir` (relative to the working directory),
+    their coordinates times `scale` in metres, at `density` kg/m^3 (None: the set's default);
+    see `drake_manip.mesh_objects`."""
 
     set: str = "toy_blocks"
     count: int = 0
@@ -146,6 +150,9 @@ class ObjectsConfig:
     spawn_min: typing.Optional[list[float]] = None
     spawn_max: typing.Optional[list[float]] = None
     drop_box: bool = False
+    meshes_dir: typing.Optional[str] = None
+    scale: float = 1.0
+    density: typing.Optional[float] = None
 
 
 @dc.dataclass
@@ -406,12 +413,19 @@ def validate(s: Scenario, source: str = "<scenario>") -> None:
     names = [b.name for b in bins]
     _require(len(set(names)) == len(names), source, "workspace.bins[*].name", "unique names", names)
     obj = s.objects
-    from drake_manip.objects import OBJECT_SETS
+    from drake_manip.objects import MESH_SET, OBJECT_SETS
 
-    _require(obj.set in OBJECT_SETS, source, "objects.set", f"one of {OBJECT_SETS}", obj.set)
+    _require(obj.set in (*OBJECT_SETS, MESH_SET), source, "objects.set", f"one of {(*OBJECT_SETS, MESH_SET)}", obj.set)
     _require(obj.count >= 0, source, "objects.count", "a count >= 0", obj.count)
     _require(0.0 <= obj.difficulty <= 1.0, source, "objects.difficulty", "a value in [0, 1]",
              obj.difficulty)
+    _require((obj.set == "meshes") == (obj.meshes_dir is not None), source, "objects.meshes_dir",
+             "a folder of meshes with set 'meshes', and none with another set", obj.meshes_dir)
+    if obj.meshes_dir is not None:
+        _require(Path(obj.meshes_dir).is_dir(), source, "objects.meshes_dir", "an existing folder", obj.meshes_dir)
+    _require(obj.scale > 0, source, "objects.scale", "a positive factor (0.001 for millimetres)", obj.scale)
+    _require(obj.density is None or obj.density > 0, source, "objects.density", "a positive density in kg/m^3",
+             obj.density)
     _require_len(obj.spawn_min, 2, source, "objects.spawn_min")
     _require_len(obj.spawn_max, 2, source, "objects.spawn_max")
     pl = s.plant

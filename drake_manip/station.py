@@ -34,6 +34,7 @@ from pydrake.systems.sensors import CameraInfo, RgbdSensor
 from drake_manip import objects
 from drake_manip.camera import Intrinsics, Workspace
 from drake_manip.cell import FINGER_JOINTS, PALM_HEIGHT, add_cell_models, plant_config
+from drake_manip.mesh_objects import MeshFolder
 from drake_manip.planning import MotionPlanner, PrimitiveRequest
 from drake_manip.robots import ArmModel, offline_parser
 from drake_manip.scenario import BinConfig, Scenario
@@ -264,8 +265,9 @@ def build_station(scenario: Scenario, *, with_planner: bool = False, grasp_detec
     plant, scene_graph = AddMultibodyPlant(plant_config(scenario.plant), builder)
     arm, ee_instance, tool_frame, bins = add_cell_models(plant, scenario)
     cfg = scenario.objects
+    meshes = MeshFolder.of_scenario(scenario) if cfg.set == "meshes" else None
     specs = (objects.make_objects(cfg.set, cfg.count, np.random.default_rng(cfg.seed),
-                                  difficulty=cfg.difficulty) if cfg.count > 0 else [])
+                                  difficulty=cfg.difficulty, meshes=meshes) if cfg.count > 0 else [])
     instances = objects.add_objects(plant, specs) if specs else []
     drop_box = None
     if cfg.drop_box and specs:

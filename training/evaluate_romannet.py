@@ -24,7 +24,7 @@ import functools
 import math
 from pathlib import Path
 
-from drake_manip.cli import int_at_least, nonnegative_float, positive_int
+from drake_manip.cli import absolute_path, int_at_least, nonnegative_float, positive_int
 from drake_manip.envs.arrangements import NUM_CASES
 from drake_manip.envs.stacking import BlockStacking
 from drake_manip.evaluation.rl_metrics import SIMULATION_FAILED, EpisodeLog, summarize
@@ -47,7 +47,7 @@ def json_ready(obj):
 
 
 #: Settings an earlier --out must share with this invocation for its runs to be kept by --resume.
-RESUME_KEYS = ("weights_sha256", "task", "num_objects", "object_set", "goal_height", "max_actions", "seed",
+RESUME_KEYS = ("weights_sha256", "task", "num_objects", "object_set", "objects_dir", "goal_height", "max_actions", "seed",
                "online_learning", "avoid_repeated_failures", "candidate_inset", "align_picks", "perturb")
 
 
@@ -83,6 +83,8 @@ def parse_args(argv=None) -> argparse.Namespace:
     p.add_argument("--case", type=int_at_least(1, NUM_CASES), help="arrangements: only this case (default: all 11)")
     p.add_argument("--num-objects", type=positive_int, help="default: 30 for clutter, 10 for stacking and suction")
     p.add_argument("--object-set", help="object set of clutter / suction (default: the env's)")
+    p.add_argument("--objects-dir", metavar="DIR", type=absolute_path,
+                   help="clutter / suction: the meshes in DIR (OBJ, STL, PLY, DAE, GLB) instead of --object-set")
     p.add_argument("--goal-height", type=positive_int, default=4)
     p.add_argument("--max-actions", type=positive_int, help="action cap per run (default: the env's)")
     p.add_argument("--seed", type=int, default=0, help="seeds the objects and the test scenes")
@@ -141,7 +143,8 @@ def evaluate(args: argparse.Namespace, out: Path) -> dict:
     cases = ([args.case] if args.case else list(range(1, NUM_CASES + 1))) if args.task == "arrangements" else [None]
     num_objects = TEST_OBJECTS[args.task] if args.num_objects is None else args.num_objects
     settings = EvalSettings(weights=args.weights.resolve(), task=args.task, num_objects=num_objects,
-                            object_set=args.object_set, goal_height=args.goal_height, max_actions=args.max_actions,
+                            object_set=args.object_set, objects_dir=args.objects_dir, goal_height=args.goal_height,
+                            max_actions=args.max_actions,
                             seed=args.seed, threads=args.threads, device=args.device,
                             online_learning=args.online_learning, avoid_repeats=args.avoid_repeated_failures,
                             candidate_inset=args.candidate_inset, align_picks=args.align_picks,
@@ -149,7 +152,8 @@ def evaluate(args: argparse.Namespace, out: Path) -> dict:
     keys = [(case, run) for case in cases for run in range(args.runs)]
     header = {"weights": str(args.weights), "weights_sha256": sha256(args.weights), "task": args.task,
               "runs_per_case": args.runs, "num_objects": num_objects if args.task != "arrangements" else None,
-              "object_set": args.object_set, "goal_height": args.goal_height, "max_actions": args.max_actions,
+              "object_set": args.object_set, "objects_dir": args.objects_dir, "goal_height": args.goal_height,
+              "max_actions": args.max_actions,
               "seed": args.seed, "online_learning": args.online_learning,
               "avoid_repeated_failures": args.avoid_repeated_failures, "candidate_inset": args.candidate_inset,
               "align_picks": aligned_picks(args.task, args.align_picks), "perturb": args.perturb,

@@ -34,7 +34,7 @@ import sys
 from pathlib import Path
 
 from drake_manip.checkpoint import CheckpointError, load_checkpoint
-from drake_manip.cli import int_at_least, nonnegative_int, positive_int
+from drake_manip.cli import absolute_path, int_at_least, nonnegative_int, positive_int
 from drake_manip.envs.arrangements import NUM_CASES
 from drake_manip.live_results import exclusive, make_folder
 from drake_manip.parallel import RAY_HINT
@@ -78,6 +78,8 @@ def parse_args(argv=None) -> argparse.Namespace:
     p.add_argument("--seed", type=int)
     p.add_argument("--num-objects", type=positive_int, help="clutter objects, stacking cubes or suction items")
     p.add_argument("--object-set", help="object set of clutter / suction (default: the env's)")
+    p.add_argument("--objects-dir", metavar="DIR", type=absolute_path,
+                   help="clutter / suction: the meshes in DIR (OBJ, STL, PLY, DAE, GLB) instead of --object-set")
     p.add_argument("--case", type=int_at_least(1, NUM_CASES), help=f"arrangements case 1..{NUM_CASES}")
     p.add_argument("--goal-height", type=positive_int, help="stacking goal height")
     p.add_argument("--max-actions", type=positive_int, help="action cap per episode (default: the env's)")

@@ -77,10 +77,14 @@ ACTIONS_PER_OBJECT = 5  # default action cap of object-moving tasks: this many p
 SIMULATION_FAILED = "simulation_failed"  # planner status of a step whose simulation failed on its retry too
 
 
-def task_scenario(scenario: str | Scenario, object_set: str, count: int, seed: int, drop_box: bool) -> Scenario:
-    """A copy of a scenario (preset name or object) with the given objects."""
+def task_scenario(scenario: str | Scenario, object_set: str, count: int, seed: int, drop_box: bool,
+                  objects_dir: str | None = None) -> Scenario:
+    """A copy of a scenario (preset name or object) with the given objects; with `objects_dir`, the
+    meshes of that folder (the "meshes" set) whatever `object_set` says."""
     scenario = load_scenario(scenario) if isinstance(scenario, str) else copy.deepcopy(scenario)
     scenario.objects.set, scenario.objects.count = object_set, count
+    if objects_dir is not None:
+        scenario.objects.set, scenario.objects.meshes_dir = "meshes", str(objects_dir)
     scenario.objects.seed, scenario.objects.drop_box = seed, drop_box
     return scenario
 

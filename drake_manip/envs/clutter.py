@@ -20,16 +20,16 @@ class ClutterRemoval(PrimitiveEnv):
     """Clear `num_objects` randomly dropped objects from the workspace by pushing and picking.
 
     The objects themselves (kinds, sizes) are fixed per env by `object_seed`; their drop poses
-    come from the seed given to `reset`. Other keyword arguments go to `PrimitiveEnv`; the action
+    come from the seed given to `reset`; `objects_dir` takes the user's meshes instead of `object_set`. Other keyword arguments go to `PrimitiveEnv`; the action
     cap defaults to ACTIONS_PER_OBJECT per object.
     """
 
     def __init__(self, num_objects: int = 10, *, object_set: str = "toy_blocks", object_seed: int = 0,
                  drop_box: bool = True, scenario: str | Scenario = "rl_cell",
-                 max_actions: int | None = None, **kwargs):
+                 max_actions: int | None = None, objects_dir: str | None = None, **kwargs):
         if num_objects < 1:
             raise ValueError(f"num_objects must be at least 1, got {num_objects}")
-        super().__init__(task_scenario(scenario, object_set, num_objects, object_seed, drop_box),
+        super().__init__(task_scenario(scenario, object_set, num_objects, object_seed, drop_box, objects_dir),
                          max_actions=max_actions or ACTIONS_PER_OBJECT * num_objects, **kwargs)
 
     def _apply(self, t: Transition) -> None:

@@ -43,11 +43,11 @@ class SuctionBinPicking(PrimitiveEnv):
 
     def __init__(self, num_objects: int = 10, *, object_set: str = "household", object_seed: int = 0,
                  transfers: int = 2, scenario: str | Scenario = "suction_cell",
-                 max_actions: int | None = None, **kwargs):
+                 max_actions: int | None = None, objects_dir: str | None = None, **kwargs):
         if num_objects < 1 or transfers < 1:
             raise ValueError(f"num_objects and transfers must be positive, got {num_objects}, {transfers}")
         self.transfers = transfers
-        super().__init__(task_scenario(scenario, object_set, num_objects, object_seed, False),
+        super().__init__(task_scenario(scenario, object_set, num_objects, object_seed, False, objects_dir),
                          max_actions=max_actions or ACTIONS_PER_OBJECT * num_objects * transfers, **kwargs)
         bins = self.station.scenario.workspace.bins
         if len(bins) < 2:

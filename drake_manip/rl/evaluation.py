@@ -43,6 +43,7 @@ class EvalSettings:
     candidate_inset: float | None = None
     align_picks: bool | None = None
     perturb: float = 0.0  # drop poses moved by up to this much (m, rad): PrimitiveEnv's `perturb`
+    objects_dir: str | None = None  # a folder of meshes replacing object_set (clutter, suction)
 
 
 def run_test(settings: EvalSettings, key: tuple[int | None, int]) -> EpisodeLog:
@@ -50,6 +51,7 @@ def run_test(settings: EvalSettings, key: tuple[int | None, int]) -> EpisodeLog:
     case, run = key
     torch.set_num_threads(settings.threads)  # in every process alike: the greedy argmax must not depend on it
     env = make_task_env(settings.task, num_objects=settings.num_objects, object_set=settings.object_set,
+                        objects_dir=settings.objects_dir,
                         case=case or 1, goal_height=settings.goal_height, max_actions=settings.max_actions,
                         object_seed=settings.seed, candidate_inset=settings.candidate_inset,
                         align_picks=settings.align_picks, perturb=settings.perturb)

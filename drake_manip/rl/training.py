@@ -86,8 +86,8 @@ PUSH_REACH = 0.06
 #: Heightmap cells (1 cm at 2 mm a cell) around a failed action that `avoid_repeats` leaves out.
 REPEAT_RADIUS = 5
 #: The TrainConfig fields that set up each task's env (recorded in model cards).
-TASK_SETTINGS = {"clutter": ("num_objects", "object_set"), "arrangements": ("case",),
-                 "stacking": ("goal_height", "num_objects"), "suction": ("num_objects", "object_set")}
+TASK_SETTINGS = {"clutter": ("num_objects", "object_set", "objects_dir"), "arrangements": ("case",),
+                 "stacking": ("goal_height", "num_objects"), "suction": ("num_objects", "object_set", "objects_dir")}
 #: Simulation failures in a row (no completed iteration between them) that stop a run.
 MAX_SIM_FAILURES = 3
 #: Seed streams of :func:`episode_seed`, so test scenes differ from training scenes.
@@ -99,7 +99,7 @@ class TrainConfig:
     """What defines a training run (stored in its checkpoint; a resumed run keeps it).
 
     ``num_objects`` is the clutter objects / stacking cubes / suction items (arrangements: set by
-    ``case``); ``object_set`` None keeps the env's default; ``max_actions`` None the env's cap;
+    ``case``); ``object_set`` None keeps the env's default, ``objects_dir`` a folder of meshes replaces it; ``max_actions`` None the env's cap;
     ``angle_exploration`` the probability of a drawn θ on a greedy action (module docstring);
     ``angle_head`` "regression" (the dissertation's angle map) or "bins" (a Q map per angle bin);
     ``bootstrap`` the actions of s_t+1 whose max Q the target takes: "candidates" (those
@@ -115,6 +115,7 @@ class TrainConfig:
     seed: int = 0
     num_objects: int = 10
     object_set: str | None = None
+    objects_dir: str | None = None
     case: int = 1
     goal_height: int = 4
     max_actions: int | None = None
@@ -140,6 +141,8 @@ class TrainConfig:
             raise ValueError(f"angle_exploration must be in [0, 1], got {self.angle_exploration}")
         if self.align_picks and self.task != "stacking":
             raise ValueError(f"align_picks is a stacking setting, not one of task {self.task!r}")
+        if self.objects_dir is not None and self.task not in ("clutter", "suction"):
+            raise ValueError(f"objects_dir is a clutter or suction setting, not one of task {self.task!r}")
 
 
 #: Values of TrainConfig fields added after runs were saved without them: what those runs used.
@@ -159,10 +162,10 @@ def stored_config(config: Mapping[str, object]) -> TrainConfig:
 def make_task_env(task: str, *, num_objects: int = 10, object_set: str | None = None, case: int = 1,
                   goal_height: int = 4, max_actions: int | None = None, object_seed: int = 0,
                   candidate_inset: float | None = None, align_picks: bool | None = None,
-                  perturb: float = 0.0) -> PrimitiveEnv:
+                  perturb: float = 0.0, objects_dir: str | None = None) -> PrimitiveEnv:
     """`gymnasium.make` of a task's registered env (:data:`TASK_IDS`), the settings passed as that
     env's keywords (None keeps the env's `candidate_inset` / `align_picks`; `perturb` moves the drop
-    poses, :class:`PrimitiveEnv`); unwrapped, because training and evaluation read the env's attributes."""
+    poses, :class:`PrimitiveEnv`; `objects_dir` a folder of meshes for clutter or suction); unwrapped, because training and evaluation read the env's attributes."""
     if task not in TASK_IDS:
         raise ValueError(f"unknown task {task!r}; expected one of {TASKS}")
     if align_picks and task != "stacking":
@@ -172,6 +175,8 @@ def make_task_env(task: str, *, num_objects: int = 10, object_set: str | None = 
         kwargs |= {"num_objects": num_objects, "object_seed": object_seed}
         if object_set is not None:
             kwargs["object_set"] = object_set
+        if objects_dir is not None:
+            kwargs["objects_dir"] = objects_dir
     elif task == "arrangements":
         kwargs["case"] = case
     else:
@@ -328,7 +333,7 @@ def run_greedy_episode(env: PrimitiveEnv, agent: Agent, task: str, seed: int, *,
 def config_env(config: TrainConfig) -> PrimitiveEnv:
     """The env a training run steps: the task and sizes of `config`, objects seeded by its seed."""
     return make_task_env(config.task, num_objects=config.num_objects, object_set=config.object_set,
-                         case=config.case, goal_height=config.goal_height, max_actions=config.max_actions, object_seed=config.seed,
+                         objects_dir=config.objects_dir, case=config.case, goal_height=config.goal_height, max_actions=config.max_actions, object_seed=config.seed,
                          candidate_inset=config.candidate_inset, align_picks=config.align_picks)
 
 

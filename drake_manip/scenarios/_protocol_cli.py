@@ -16,7 +16,7 @@ from drake_manip.evaluation.grasping import (
     POLICIES, Attempt, attempt_pick_and_place, objects_on_table, observed_heightmap, simulation_failure,
     recovery_records, still_failing, summarize,
 )
-from drake_manip.cli import nonnegative_float, positive_int
+from drake_manip.cli import nonnegative_float, positive_float, positive_int
 from drake_manip.live_results import check_fresh, exclusive, make_folder, read_resumable, sha256, write_json
 from drake_manip.objects import perturbation_rng
 from drake_manip.parallel import TASKS_PER_WORKER, add_arguments, check_backend, run_episodes
@@ -36,6 +36,10 @@ def parser(description: str, *, objects: int, runs: int) -> argparse.ArgumentPar
     p.add_argument("--arm", choices=("ur5e", "baxter"), default="ur5e")
     p.add_argument("--object-set", default="household",
                    choices=("toy_blocks", "cubes", "household", "adversarial"))
+    p.add_argument("--objects-dir", type=Path, default=None, metavar="DIR",
+                   help="use the meshes in DIR (OBJ, STL, PLY, DAE, GLB) instead of --object-set; see docs/your_data.md")
+    p.add_argument("--objects-scale", type=positive_float, default=1.0, metavar="S",
+                   help="scale of the --objects-dir meshes to metres (default 1; 0.001 for millimetres)")
     p.add_argument("--policy", choices=(*POLICIES, "both"), default="grconvnet",
                    help="grasp policy; 'both' runs GR-ConvNet and the baseline on the same seeds")
     p.add_argument("--weights", type=Path, default=DEFAULT_WEIGHTS, help="GR-ConvNet safetensors file")
@@ -80,6 +84,8 @@ class RunSettings:
     images: Path | None  # folder for annotated frames; None saves none
     average_half_turn: bool = DEFAULT_AVERAGE_HALF_TURN  # GraspDetector's option: maps averaged with the input turned 180°
     perturb: float = 0.0  # m and rad: drop poses moved by up to this much (`Station.spawn_objects`)
+    objects_dir: Path | None = None  # folder of the "meshes" object set (object_set is then "meshes")
+    objects_scale: float = 1.0
 
 
 def run_one(settings: RunSettings, key: tuple[str, int], meshcat=None, record_to: Path | None = None
@@ -136,6 +142,8 @@ def _scenario(settings: RunSettings, seed: int):
         scenario.workspace.basket = BinConfig(name="basket", center_xy=[0.35, -0.62],
                                               inner_size=[0.25, 0.25, 0.1], wall=0.01)
     scenario.objects.set, scenario.objects.count = settings.object_set, settings.objects
+    if settings.objects_dir is not None:
+        scenario.objects.meshes_dir, scenario.objects.scale = str(settings.objects_dir), settings.objects_scale
     scenario.objects.seed, scenario.objects.drop_box = seed, settings.clutter
     return scenario
 
@@ -183,15 +191,33 @@ def _settings(args, objects_per_run: int, clutter: bool, out: Path) -> RunSettin
         from drake_manip.scenarios.calibration import load_calibrated_pose
 
         X_WC = load_calibrated_pose(args.calibration)
-    settings = RunSettings(arm=args.arm, object_set=args.object_set, objects=objects_per_run, clutter=clutter,
-                           base_seed=args.seed, max_failures=args.max_failures, weights=args.weights.resolve(),
-                           average_half_turn=args.average_half_turn, perturb=args.perturb,
-                           X_WC=X_WC, images=out.resolve() if args.save_images else None)
-    workspace = _scenario(settings, args.seed).workspace
+    meshes = args.objects_dir.resolve() if args.objects_dir is not None else None
+    settings = RunSettings(arm=args.arm, object_set="meshes" if meshes else args.object_set, objects=objects_per_run,
+                           clutter=clutter, base_seed=args.seed, max_failures=args.max_failures,
+                           weights=args.weights.resolve(), average_half_turn=args.average_half_turn,
+                           perturb=args.perturb, X_WC=X_WC, images=out.resolve() if args.save_images else None,
+                           objects_dir=meshes, objects_scale=args.objects_scale)
+    scenario = _scenario(settings, args.seed)
+    if meshes is not None:
+        check_mesh_folder(scenario)
+    workspace = scenario.workspace
     if objects_per_run > workspace.capacity():
         raise SystemExit(f"--objects {objects_per_run}: the {args.arm} cell's workspace holds at most "
                          f"{workspace.capacity()} objects side by side")
     return settings
+
+
+def check_mesh_folder(scenario) -> None:
+    """Check, decompose and contact-check the scenario's meshes here, once, before any worker starts
+    (workers then read them from the cache); SystemExit naming a bad file or field."""
+    from drake_manip.mesh_objects import MeshFolder, MeshObjectError, prepare_folder
+    from drake_manip.scenario import ScenarioError, validate
+
+    try:
+        validate(scenario, "--objects-dir")
+        prepare_folder(MeshFolder.of_scenario(scenario))
+    except (MeshObjectError, ScenarioError) as e:
+        raise SystemExit(str(e)) from None
 
 
 def _check_weights(path: Path) -> None:
@@ -216,7 +242,7 @@ def outcomes(results: dict) -> list[dict]:
 
 #: Settings a results.json must share with this invocation for its runs to be resumed.
 RESUME_KEYS = ("protocol", "objects_per_run", "seed", "arm", "object_set", "max_failures", "weights",
-               "weights_sha256", "average_half_turn", "calibration", "perturb")
+               "weights_sha256", "average_half_turn", "calibration", "perturb", "objects_dir", "objects_scale")
 
 
 def resumable_runs(path: Path, header: dict, keys: list[tuple[str, int]]
@@ -269,7 +295,9 @@ def _run_protocol(args, out: Path, *, name: str, objects_per_run: int, clutter: 
     policies = list(POLICIES) if args.policy == "both" else [args.policy]
     keys = [(policy, args.seed + run) for policy in policies for run in range(args.runs)]
     header = {"protocol": name, "objects_per_run": objects_per_run, "runs": args.runs,
-              "seed": args.seed, "arm": args.arm, "object_set": args.object_set, "max_failures": args.max_failures,
+              "seed": args.seed, "arm": args.arm, "object_set": settings.object_set, "max_failures": args.max_failures,
+              **({"objects_dir": str(settings.objects_dir), "objects_scale": settings.objects_scale}
+                 if settings.objects_dir is not None else {}),
               "weights": str(args.weights) if "grconvnet" in policies else None,
               "weights_sha256": sha256(args.weights) if "grconvnet" in policies else None,
               "average_half_turn": args.average_half_turn if "grconvnet" in policies else None,
