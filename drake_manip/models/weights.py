@@ -20,6 +20,8 @@ from drake_manip.models.grconvnet import GRConvNet
 
 #: Value of the ``format`` metadata field of GR-ConvNet weight files.
 FORMAT = "drake_manip.grconvnet"
+#: The shipped GR-ConvNet v2 RGB-D weights (trained on Drake-rendered grasps; model card beside them).
+PRETRAINED_GRCONVNET = Path(__file__).resolve().parent / "pretrained" / "grconvnet_v2_rgbd_drake.safetensors"
 _ARCHITECTURE = {"version": int, "in_channels": int, "channels": int, "dropout": float}
 
 

@@ -18,11 +18,12 @@ from drake_manip.evaluation.grasping import (
 )
 from drake_manip.cli import nonnegative_float, positive_float, positive_int
 from drake_manip.live_results import check_fresh, exclusive, make_folder, read_resumable, sha256, write_json
+from drake_manip.models.weights import PRETRAINED_GRCONVNET
 from drake_manip.objects import perturbation_rng
 from drake_manip.parallel import TASKS_PER_WORKER, add_arguments, check_backend, run_episodes
 from drake_manip.scenario import load_scenario
 
-DEFAULT_WEIGHTS = Path(__file__).resolve().parents[1] / "models" / "pretrained" / "grconvnet_v2_rgbd_drake.safetensors"
+DEFAULT_WEIGHTS = PRETRAINED_GRCONVNET
 #: The shipped weights were chosen and measured with half-turn averaging (their model card).
 DEFAULT_AVERAGE_HALF_TURN = True
 
