@@ -1,7 +1,8 @@
-"""Evaluate GR-ConvNet weights on a Jacquard-format dataset with the rectangle metric.
+"""Evaluate GR-ConvNet weights on a grasp dataset (Drake-rendered, Cornell, Jacquard, GraspNet) with the rectangle metric.
 
     python training/evaluate_grconvnet.py --weights drake_manip/models/pretrained/grconvnet_v2_rgbd_drake.safetensors \
         --data data/synthetic/test --out out/eval_grconvnet
+With --split/--fold, only that fold of the dataset is scored (the one training held out).
 Writes metrics.json (accuracy at IoU 0.25/0.30/0.35/0.40) and grid.png: inputs, Q / angle /
 width maps and the predicted (green) and labelled (red) rectangles, like Fig. 5.9.
 """
@@ -14,9 +15,9 @@ from pathlib import Path
 
 import numpy as np
 import torch
-from torch.utils.data import DataLoader
+from torch.utils.data import DataLoader, Subset
 
-from drake_manip.datasets.jacquard import JacquardDataset
+from drake_manip.datasets import formats
 from drake_manip.models.grconvnet_training import CropSpec, GraspTrainingSet, best_rectangle, collate, evaluate
 from drake_manip.models.inference import decode_maps
 from drake_manip.models.weights import load_grconvnet, read_metadata
@@ -29,7 +30,7 @@ def save_grid(model, dataset: GraspTrainingSet, path: Path, rows: int = 4) -> No
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    fig, axes = plt.subplots(rows, 5, figsize=(15, 3 * rows))
+    fig, axes = plt.subplots(rows, 5, figsize=(15, 3 * rows), squeeze=False)
     for r in range(min(rows, len(dataset))):
         sample = dataset.network_sample(r)
         x, _, truths = dataset[r]
@@ -55,19 +56,24 @@ def save_grid(model, dataset: GraspTrainingSet, path: Path, rows: int = 4) -> No
 def main(argv=None) -> dict:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--weights", type=Path, required=True)
-    p.add_argument("--data", type=Path, required=True, help="dataset root (Jacquard format)")
+    p.add_argument("--data", type=Path, required=True, help="dataset root (of --format)")
     p.add_argument("--out", type=Path, default=Path("out/eval_grconvnet"))
     p.add_argument("--batch-size", type=int, default=8)
     p.add_argument("--grid-rows", type=int, default=4)
     p.add_argument("--average-half-turn", action="store_true",
                    help="average the maps with those of the input turned 180 degrees (GraspDetector's option)")
+    formats.add_arguments(p)
     args = p.parse_args(argv)
     model = load_grconvnet(args.weights)
     crop = CropSpec(*json.loads(read_metadata(args.weights)["input_crop"]))
-    dataset = GraspTrainingSet(JacquardDataset(args.data), crop, in_channels=model.in_channels)
+    data = formats.dataset_of(args, args.data)
+    if args.split is not None:
+        data = Subset(data, formats.fold_of(args, data).test)
+    dataset = GraspTrainingSet(data, crop, in_channels=model.in_channels)
     metrics = evaluate(model, DataLoader(dataset, batch_size=args.batch_size, collate_fn=collate), "cpu",
                        average_half_turn=args.average_half_turn)
-    metrics.update(weights=str(args.weights), data=str(args.data), average_half_turn=args.average_half_turn)
+    metrics.update(weights=str(args.weights), data=str(args.data), format=args.format,
+                   split=formats.split_record(args), average_half_turn=args.average_half_turn)
     args.out.mkdir(parents=True, exist_ok=True)
     (args.out / "metrics.json").write_text(json.dumps(metrics, indent=2))
     save_grid(model, dataset, args.out / "grid.png", args.grid_rows)

@@ -1,8 +1,11 @@
-"""Train GR-ConvNet (v1 or v2) on a Jacquard-format grasp dataset, e.g. the Drake-rendered one.
+"""Train GR-ConvNet (v1 or v2) on a grasp dataset: Drake-rendered, Cornell, Jacquard or GraspNet.
 
     python training/train_grconvnet.py --train data/synthetic/train --val data/synthetic/test \
         --out runs/grconvnet_v2 --epochs 20
-Checkpoints every epoch (atomic; `--resume` continues), TensorBoard logs in --out, the best model
+    python training/train_grconvnet.py --format cornell --train data/cornell --split object --fold 0 \
+        --out runs/cornell_fold0
+With --split, one dataset is cut into --folds folds (image-wise or object-wise) and --fold is held
+out for validation. Checkpoints every epoch (atomic; `--resume` continues), TensorBoard logs in --out, the best model
 by validation IoU accuracy saved as safetensors with a model card beside it.
 """
 
@@ -17,11 +20,11 @@ from pathlib import Path
 
 import numpy as np
 import torch
-from torch.utils.data import ConcatDataset, DataLoader
+from torch.utils.data import ConcatDataset, DataLoader, Subset
 from tqdm import tqdm
 
 from drake_manip.checkpoint import load_checkpoint, save_checkpoint
-from drake_manip.datasets.jacquard import JacquardDataset
+from drake_manip.datasets import formats
 from drake_manip.models.grconvnet import GRConvNet, compute_loss
 from drake_manip.models.grconvnet_training import (
     CropSpec,
@@ -35,8 +38,17 @@ from drake_manip.models.grconvnet_training import (
 from drake_manip.models.weights import load_grconvnet, save_weights
 
 
-def workspace_crop(preset: str) -> CropSpec:
-    """The image square the grasp detector uses in that preset's cell (station.image_crop)."""
+#: --crop-preset value for the largest centred square of the images (real datasets' cameras).
+CENTRE_CROP = "centre"
+
+
+def workspace_crop(preset: str, dataset=None) -> CropSpec:
+    """The image square the grasp detector uses in that preset's cell (station.image_crop), or
+    with CENTRE_CROP the largest centred square of the dataset's first image."""
+    if preset == CENTRE_CROP:
+        height, width = dataset[0].shape
+        size = min(height, width)
+        return CropSpec((height - size) // 2, (width - size) // 2, size)
     from drake_manip.scenario import load_scenario
     from drake_manip.station import build_station
 
@@ -48,8 +60,9 @@ def workspace_crop(preset: str) -> CropSpec:
 def parse_args(argv=None):
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--train", type=Path, nargs="+", required=True,
-                   help="training dataset roots (Jacquard format); several are concatenated")
-    p.add_argument("--val", type=Path, required=True, help="validation dataset root (held-out objects)")
+                   help="training dataset roots (of --format); several are concatenated")
+    p.add_argument("--val", type=Path, default=None,
+                   help="validation dataset root (held-out objects); not with --split, which holds out a fold")
     p.add_argument("--out", type=Path, required=True, help="run folder: checkpoints, logs, weights")
     p.add_argument("--version", type=int, choices=(1, 2), default=2)
     p.add_argument("--channels", type=int, default=32, help="filters k (32 in the dissertation)")
@@ -59,7 +72,9 @@ def parse_args(argv=None):
     p.add_argument("--lr", type=float, default=None,
                    help="peak learning rate (default: the dissertation's 1e-3 for v1, 1e-4 for v2)")
     p.add_argument("--seed", type=int, default=0)
-    p.add_argument("--crop-preset", default="grasping_cell", help="cell whose camera crop the model sees")
+    p.add_argument("--crop-preset", default=None,
+                   help=f"cell whose camera crop the model sees, or '{CENTRE_CROP}': the largest centred square "
+                        f"(default: grasping_cell for --format jacquard, {CENTRE_CROP} for the others)")
     p.add_argument("--resume", action="store_true", help="continue from --out/checkpoint.safetensors")
     p.add_argument("--init", type=Path, default=None,
                    help="start from these weights (fine-tuning; their architecture overrides --version, "
@@ -68,7 +83,24 @@ def parse_args(argv=None):
     p.add_argument("--device", default=None, help="cpu or cuda (default: cuda when available)")
     p.add_argument("--export", type=Path, default=None,
                    help="also copy the best weights here, with a model card (FILE.md) beside them")
-    return p.parse_args(argv)
+    formats.add_arguments(p)
+    args = p.parse_args(argv)
+    if args.split is not None and (args.val is not None or len(args.train) > 1):
+        p.error("--split cuts one --train dataset into folds and validates on --fold: give no --val")
+    if args.split is None and args.val is None:
+        p.error("--val is required without --split")
+    if args.crop_preset is None:
+        args.crop_preset = "grasping_cell" if args.format == "jacquard" else CENTRE_CROP
+    return args
+
+
+def datasets(args):
+    """(training, validation) datasets: --train and --val, or fold --fold of --split and the rest."""
+    if args.split is None:
+        return ConcatDataset([formats.dataset_of(args, root) for root in args.train]), formats.dataset_of(args, args.val)
+    dataset = formats.dataset_of(args, args.train[0])
+    fold = formats.fold_of(args, dataset)
+    return Subset(dataset, fold.train), Subset(dataset, fold.test)
 
 
 def main(argv=None) -> dict:
@@ -78,10 +110,10 @@ def main(argv=None) -> dict:
     torch.manual_seed(args.seed)
     if args.threads:
         torch.set_num_threads(args.threads)
-    crop = workspace_crop(args.crop_preset)
-    train_data = ConcatDataset([JacquardDataset(root) for root in args.train])
+    train_data, val_data = datasets(args)
+    crop = workspace_crop(args.crop_preset, train_data)
     train_set = GraspTrainingSet(train_data, crop, augment=True, seed=args.seed)
-    val_set = GraspTrainingSet(JacquardDataset(args.val), crop)
+    val_set = GraspTrainingSet(val_data, crop)
     if args.init is not None:
         model = load_grconvnet(args.init, device)
         args.version, args.channels, args.dropout = model.version, model.channels, model.dropout
@@ -135,13 +167,15 @@ def main(argv=None) -> dict:
             save_weights(model, args.out / "best.safetensors", {
                 "trained_by": "training/train_grconvnet.py", "epoch": str(epoch + 1),
                 "val_iou_0.25": f"{best:.4f}", "train_data": " ".join(map(str, args.train)), "seed": str(args.seed),
-                "input_crop": json.dumps([crop.top, crop.left, crop.size])})
+                "input_crop": json.dumps([crop.top, crop.left, crop.size]), "dataset_format": args.format,
+                "split": json.dumps(formats.split_record(args))})
         save_checkpoint(ckpt_path, {"model": model.state_dict(), "optimizer": optimizer.state_dict(),
                                     "epoch": epoch + 1, "step": step, "best": best, "history": history,
                                     "torch_rng": torch.get_rng_state()})
     writer.close()
     summary = {"command": " ".join(shlex.quote(a) for a in [sys.executable, *sys.argv]),
-               "train_images": len(train_set), "best_val_iou_0.25": best, "history": history}
+               "format": args.format, "split": formats.split_record(args), "train_images": len(train_set),
+               "val_images": len(val_set), "best_val_iou_0.25": best, "history": history}
     (args.out / "summary.json").write_text(json.dumps(summary, indent=2))
     if args.export is not None:
         export(args, summary)
@@ -155,7 +189,7 @@ def export(args, summary: dict) -> None:
     args.export.parent.mkdir(parents=True, exist_ok=True)
     shutil.copyfile(args.out / "best.safetensors", args.export)
     data = {}
-    for split, root in [*((f"train {r}", r) for r in args.train), ("val", args.val)]:
+    for split, root in [*((f"train {r}", r) for r in args.train), *((("val", args.val),) if args.val else ())]:
         path = Path(root) / "summary.json"
         if path.exists():
             info = json.loads(path.read_text())
@@ -177,8 +211,7 @@ def export(args, summary: dict) -> None:
         "",
         "## Data",
         "",
-        f"Drake-rendered grasp datasets (Jacquard format, `training/render_grasp_dataset.py`): "
-        f"train {', '.join(f'`{r}`' for r in args.train)}, validation (held-out objects) `{args.val}`.",
+        data_line(args),
         "",
         "```json",
         json.dumps(data, indent=2),
@@ -194,6 +227,17 @@ def export(args, summary: dict) -> None:
         "Per-epoch history: `summary.json` of the run folder.",
     ]
     args.export.with_suffix(".md").write_text("\n".join(lines) + "\n")
+
+
+def data_line(args) -> str:
+    """The model card's sentence on the training and validation data."""
+    roots = ", ".join(f"`{r}`" for r in args.train)
+    kind = ("Drake-rendered grasp datasets (Jacquard format, `training/render_grasp_dataset.py`)"
+            if args.format == "jacquard" else f"{args.format} format datasets")
+    if args.split is not None:
+        return (f"{kind}: `{args.train[0]}`, {args.split}-wise {args.folds}-fold split (seed {args.split_seed}), "
+                f"fold {args.fold} held out for validation.")
+    return f"{kind}: train {roots}, validation (held-out objects) `{args.val}`."
 
 
 if __name__ == "__main__":
