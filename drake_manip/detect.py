@@ -119,7 +119,8 @@ def image_pairs(folder: Path) -> list[tuple[str, Path, Path]]:
         name = color.name[: -len("_color" + color.suffix)]
         depths = [folder / f"{name}_depth{s}" for s in DEPTH_SUFFIXES if (folder / f"{name}_depth{s}").is_file()]
         if not depths:
-            raise InputError(f"{color}: no depth image {name}_depth.({'|'.join(s[1:] for s in DEPTH_SUFFIXES)}) beside it")
+            suffixes = "|".join(s[1:] for s in DEPTH_SUFFIXES)
+            raise InputError(f"{color}: no depth image {name}_depth.({suffixes}) beside it")
         pairs.append((name, color, depths[0]))
     if not pairs:
         raise InputError(f"{folder}: no NAME_color.(png|jpg) images with NAME_depth.* beside them")
@@ -168,7 +169,8 @@ def report(name: str, grasps: list[ImageGrasp], K: np.ndarray | None) -> list[di
     print(f"  {'#':>2} {'u':>7} {'v':>7} {'angle':>7} {'width px':>9} {'Q':>5}"
           + (f"   {'p_C (m)':<24} {'yaw':>7} {'width m':>7}" if K is not None else ""))
     for rank, r in enumerate(records, start=1):
-        line = f"  {rank:>2} {r['u']:>7.1f} {r['v']:>7.1f} {r['angle_deg']:>6.1f}° {r['width_px']:>9.1f} {r['quality']:>5.2f}"
+        line = (f"  {rank:>2} {r['u']:>7.1f} {r['v']:>7.1f} {r['angle_deg']:>6.1f}° {r['width_px']:>9.1f} "
+                f"{r['quality']:>5.2f}")
         if "p_C_m" in r:
             p_C = "(" + ", ".join(f"{x:.3f}" for x in r["p_C_m"]) + ")"
             line += f"   {p_C:<24} {r['yaw_deg']:>6.1f}° {r['width_m']:>7.3f}"
@@ -188,7 +190,8 @@ def parse_args(argv=None) -> argparse.Namespace:
                    help="metres per depth unit (default: 0.001 for integer files, 1 for float files)")
     p.add_argument("--intrinsics", type=Path, default=None,
                    help="JSON with fx, fy, cx, cy (or a 3x3 K): adds the camera-frame grasp pose")
-    p.add_argument("--weights", type=Path, default=PRETRAINED_GRCONVNET, help="GR-ConvNet safetensors file (default: the shipped one)")
+    p.add_argument("--weights", type=Path, default=PRETRAINED_GRCONVNET,
+                   help="GR-ConvNet safetensors file (default: the shipped one)")
     p.add_argument("--crop", type=int, nargs=3, metavar=("TOP", "LEFT", "SIZE"), default=None,
                    help="square of the image the network sees (default: the largest centred square)")
     p.add_argument("--max-grasps", type=positive_int, default=5, help="grasps per image (default 5)")

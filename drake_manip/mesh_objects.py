@@ -32,6 +32,7 @@ from scipy.spatial import ConvexHull
 
 from drake_manip import assets
 from drake_manip.cache import cache_dir
+from drake_manip.cell import plant_config
 from drake_manip.objects import (
     DENSITY_KG_M3, HYDROELASTIC_MARGIN_M, ObjectSpec, object_color, add_objects, hull_object, object_body,
 )
@@ -75,8 +76,9 @@ class MeshFolder:
     def of_scenario(cls, scenario: Scenario) -> MeshFolder:
         """The mesh folder of a scenario whose objects.set is "meshes", checked against its gripper."""
         cfg, ee = scenario.objects, scenario.end_effector
-        return cls(Path(cfg.meshes_dir), cfg.scale, cfg.density if cfg.density is not None else DENSITY_KG_M3["meshes"],
-                   ee.stroke if ee.type == "parallel_gripper" else None, scenario.plant)
+        density = cfg.density if cfg.density is not None else DENSITY_KG_M3["meshes"]
+        return cls(Path(cfg.meshes_dir), cfg.scale, density, ee.stroke if ee.type == "parallel_gripper" else None,
+                   scenario.plant)
 
 
 @dc.dataclass(frozen=True)
@@ -129,7 +131,7 @@ def check_size(mesh: trimesh.Trimesh, path: Path, stroke: float | None) -> None:
     """MeshObjectError unless the mesh is MIN_SIZE_M to MAX_SIZE_M across and, with a gripper
     `stroke`, narrower than it in some horizontal direction (as it lies: objects drop upright)."""
     extents = mesh.extents
-    hint = " (if the file is in millimetres, set objects.scale: 0.001)"
+    hint = " (if the file is in millimetres, set objects.scale: 0.001 or --objects-scale 0.001)"
     if extents.max() > MAX_SIZE_M:
         raise MeshObjectError(f"{path}: {extents.max():.3g} m across; objects must be at most {MAX_SIZE_M} m"
                               + (hint if extents.max() > 10 else ""))
@@ -186,8 +188,6 @@ def convex_pieces(mesh: trimesh.Trimesh, path: Path) -> list[np.ndarray]:
 def contact_failure(hulls: list[np.ndarray], density: float, margin: float, plant: PlantSettings) -> str | None:
     """Drop two copies of the object on a table for CHECK_TIME_S (one onto the other, tilted):
     Drake's error message if parsing or simulating them fails, else None."""
-    from drake_manip.cell import plant_config
-
     specs = [hull_object(f"check_{i}", "check", hulls, density, object_color(i), margin=margin) for i in range(2)]
     try:
         builder = DiagramBuilder()

@@ -108,8 +108,9 @@ def fake_pyrealsense2(frames: int, bgr: bool = False) -> types.ModuleType:
     rs.format = types.SimpleNamespace(z16="z16", rgb8="rgb8", bgr8="bgr8")
     rgb, depth = scene()
     intrinsics = types.SimpleNamespace(fx=K[0, 0], fy=K[1, 1], ppx=K[0, 2], ppy=K[1, 2])
+    video = types.SimpleNamespace(get_intrinsics=lambda: intrinsics)
     profile = types.SimpleNamespace(format=lambda: rs.format.bgr8 if bgr else rs.format.rgb8,
-                                    as_video_stream_profile=lambda: types.SimpleNamespace(get_intrinsics=lambda: intrinsics))
+                                    as_video_stream_profile=lambda: video)
     color_frame = types.SimpleNamespace(get_data=lambda: rgb[:, :, ::-1] if bgr else rgb, profile=profile)
     depth_frame = types.SimpleNamespace(get_data=lambda: np.round(depth * 1e4).astype(np.uint16))
     composite = types.SimpleNamespace(get_color_frame=lambda: color_frame, get_depth_frame=lambda: depth_frame)

@@ -1,4 +1,4 @@
-"""Evaluate GR-ConvNet weights on a grasp dataset (Drake-rendered, Cornell, Jacquard, GraspNet) with the rectangle metric.
+"""Evaluate GR-ConvNet weights on a grasp dataset (Drake-rendered, Cornell, Jacquard, GraspNet), rectangle metric.
 
     python training/evaluate_grconvnet.py --weights drake_manip/models/pretrained/grconvnet_v2_rgbd_drake.safetensors \
         --data data/synthetic/test --out out/eval_grconvnet

@@ -97,7 +97,8 @@ def parse_args(argv=None):
 def datasets(args):
     """(training, validation) datasets: --train and --val, or fold --fold of --split and the rest."""
     if args.split is None:
-        return ConcatDataset([formats.dataset_of(args, root) for root in args.train]), formats.dataset_of(args, args.val)
+        train = ConcatDataset([formats.dataset_of(args, root) for root in args.train])
+        return train, formats.dataset_of(args, args.val)
     dataset = formats.dataset_of(args, args.train[0])
     fold = formats.fold_of(args, dataset)
     return Subset(dataset, fold.train), Subset(dataset, fold.test)
