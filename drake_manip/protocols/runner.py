@@ -124,7 +124,9 @@ def _run_protocol(args, out: Path, *, name: str, objects_per_run: int, clutter: 
     policies = list(POLICIES) if args.policy == "both" else [args.policy]
     keys = [(policy, args.seed + run) for policy in policies for run in range(args.runs)]
     header = {"protocol": name, "objects_per_run": objects_per_run, "runs": args.runs,
-              "seed": args.seed, "arm": args.arm, "object_set": args.object_set, "max_failures": args.max_failures,
+              "seed": args.seed, "arm": args.arm, "object_set": settings.object_set, "max_failures": args.max_failures,
+              **({"objects_dir": str(settings.objects_dir), "objects_scale": settings.objects_scale}
+                 if settings.objects_dir is not None else {}),
               "weights": str(args.weights) if "grconvnet" in policies else None,
               "weights_sha256": sha256(args.weights) if "grconvnet" in policies else None,
               "average_half_turn": args.average_half_turn if "grconvnet" in policies else None,

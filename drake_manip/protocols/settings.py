@@ -7,13 +7,14 @@ import argparse
 import dataclasses as dc
 from pathlib import Path
 
-from drake_manip.cli import nonnegative_float, positive_int
+from drake_manip.cli import nonnegative_float, positive_float, positive_int
+from drake_manip.models.weights import PRETRAINED_GRCONVNET
 from drake_manip.parallel import TASKS_PER_WORKER, add_arguments, check_backend
 from drake_manip.protocols.grasping import POLICIES
 from drake_manip.scenario import load_scenario
 
 
-DEFAULT_WEIGHTS = Path(__file__).resolve().parents[1] / "models" / "pretrained" / "grconvnet_v2_rgbd_drake.safetensors"
+DEFAULT_WEIGHTS = PRETRAINED_GRCONVNET
 #: The shipped weights were chosen and measured with half-turn averaging (their model card).
 DEFAULT_AVERAGE_HALF_TURN = True
 
@@ -27,6 +28,11 @@ def parser(description: str, *, objects: int, runs: int) -> argparse.ArgumentPar
     p.add_argument("--arm", choices=("ur5e", "baxter"), default="ur5e")
     p.add_argument("--object-set", default="household",
                    choices=("toy_blocks", "cubes", "household", "adversarial"))
+    p.add_argument("--objects-dir", type=Path, default=None, metavar="DIR",
+                   help="use the meshes in DIR (OBJ, STL, PLY, DAE, GLB) instead of --object-set; "
+                        "see docs/your_data.md")
+    p.add_argument("--objects-scale", type=positive_float, default=1.0, metavar="S",
+                   help="scale of the --objects-dir meshes to metres (default 1; 0.001 for millimetres)")
     p.add_argument("--policy", choices=(*POLICIES, "both"), default="grconvnet",
                    help="grasp policy; 'both' runs GR-ConvNet and the baseline on the same seeds")
     p.add_argument("--weights", type=Path, default=DEFAULT_WEIGHTS, help="GR-ConvNet safetensors file")
@@ -71,6 +77,8 @@ class RunSettings:
     images: Path | None  # folder for annotated frames; None saves none
     average_half_turn: bool = DEFAULT_AVERAGE_HALF_TURN  # GraspDetector's option: maps averaged with the input turned 180°
     perturb: float = 0.0  # m and rad: drop poses moved by up to this much (`Station.spawn_objects`)
+    objects_dir: Path | None = None  # folder of the "meshes" object set (object_set is then "meshes")
+    objects_scale: float = 1.0
 
 
 def protocol_scenario(settings: RunSettings, seed: int):
@@ -82,6 +90,8 @@ def protocol_scenario(settings: RunSettings, seed: int):
         scenario.workspace.basket = BinConfig(name="basket", center_xy=[0.35, -0.62],
                                               inner_size=[0.25, 0.25, 0.1], wall=0.01)
     scenario.objects.set, scenario.objects.count = settings.object_set, settings.objects
+    if settings.objects_dir is not None:
+        scenario.objects.meshes_dir, scenario.objects.scale = str(settings.objects_dir), settings.objects_scale
     scenario.objects.seed, scenario.objects.drop_box = seed, settings.clutter
     return scenario
 
@@ -104,15 +114,33 @@ def run_settings(args, objects_per_run: int, clutter: bool, out: Path) -> RunSet
         from drake_manip.scenarios.calibration import load_calibrated_pose
 
         X_WC = load_calibrated_pose(args.calibration)
-    settings = RunSettings(arm=args.arm, object_set=args.object_set, objects=objects_per_run, clutter=clutter,
-                           base_seed=args.seed, max_failures=args.max_failures, weights=args.weights.resolve(),
-                           average_half_turn=args.average_half_turn, perturb=args.perturb,
-                           X_WC=X_WC, images=out.resolve() if args.save_images else None)
-    workspace = protocol_scenario(settings, args.seed).workspace
+    meshes = args.objects_dir.resolve() if args.objects_dir is not None else None
+    settings = RunSettings(arm=args.arm, object_set="meshes" if meshes else args.object_set, objects=objects_per_run,
+                           clutter=clutter, base_seed=args.seed, max_failures=args.max_failures,
+                           weights=args.weights.resolve(), average_half_turn=args.average_half_turn,
+                           perturb=args.perturb, X_WC=X_WC, images=out.resolve() if args.save_images else None,
+                           objects_dir=meshes, objects_scale=args.objects_scale)
+    scenario = protocol_scenario(settings, args.seed)
+    if meshes is not None:
+        check_mesh_folder(scenario)
+    workspace = scenario.workspace
     if objects_per_run > workspace.capacity():
         raise SystemExit(f"--objects {objects_per_run}: the {args.arm} cell's workspace holds at most "
                          f"{workspace.capacity()} objects side by side")
     return settings
+
+
+def check_mesh_folder(scenario) -> None:
+    """Check, decompose and contact-check the scenario's meshes here, once, before any worker starts
+    (workers then read them from the cache); SystemExit naming a bad file or field."""
+    from drake_manip.mesh_objects import MeshFolder, MeshObjectError, prepare_folder
+    from drake_manip.scenario import ScenarioError, validate
+
+    try:
+        validate(scenario, "--objects-dir")
+        prepare_folder(MeshFolder.of_scenario(scenario))
+    except (MeshObjectError, ScenarioError) as e:
+        raise SystemExit(str(e)) from None
 
 
 def check_weights(path: Path) -> None:

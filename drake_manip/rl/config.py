@@ -16,8 +16,9 @@ NETWORKS = ("romannet", "pac")
 ANGLE_HEADS = ("regression", "bins")
 BOOTSTRAPS = ("candidates", "all")
 #: The TrainConfig fields that set up each task's env (recorded in model cards).
-TASK_SETTINGS = {"clutter": ("num_objects", "object_set"), "arrangements": ("case",),
-                 "stacking": ("goal_height", "num_objects"), "suction": ("num_objects", "object_set")}
+TASK_SETTINGS = {"clutter": ("num_objects", "object_set", "objects_dir"), "arrangements": ("case",),
+                 "stacking": ("goal_height", "num_objects"),
+                 "suction": ("num_objects", "object_set", "objects_dir")}
 
 
 @dc.dataclass
@@ -25,7 +26,8 @@ class TrainConfig:
     """What defines a training run (stored in its checkpoint; a resumed run keeps it).
 
     ``num_objects`` is the clutter objects / stacking cubes / suction items (arrangements: set by
-    ``case``); ``object_set`` None keeps the env's default; ``max_actions`` None the env's cap;
+    ``case``); ``object_set`` None keeps the env's default, ``objects_dir`` a folder of meshes replaces
+    it (clutter, suction); ``max_actions`` None the env's cap;
     ``angle_exploration`` the probability of a drawn θ on a greedy action (:mod:`drake_manip.rl.acting`);
     ``angle_head`` "regression" (the dissertation's angle map) or "bins" (a Q map per angle bin);
     ``bootstrap`` the actions of s_t+1 whose max Q the target takes: "candidates" (those
@@ -41,6 +43,7 @@ class TrainConfig:
     seed: int = 0
     num_objects: int = 10
     object_set: str | None = None
+    objects_dir: str | None = None
     case: int = 1
     goal_height: int = 4
     max_actions: int | None = None
@@ -66,6 +69,8 @@ class TrainConfig:
             raise ValueError(f"angle_exploration must be in [0, 1], got {self.angle_exploration}")
         if self.align_picks and self.task != "stacking":
             raise ValueError(f"align_picks is a stacking setting, not one of task {self.task!r}")
+        if self.objects_dir is not None and self.task not in ("clutter", "suction"):
+            raise ValueError(f"objects_dir is a clutter or suction setting, not one of task {self.task!r}")
 
 
 #: Values of TrainConfig fields added after runs were saved without them: what those runs used.

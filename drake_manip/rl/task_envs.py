@@ -18,10 +18,11 @@ TRAIN_STREAM, EVAL_STREAM = 0, 1
 def make_task_env(task: str, *, num_objects: int = 10, object_set: str | None = None, case: int = 1,
                   goal_height: int = 4, max_actions: int | None = None, object_seed: int = 0,
                   candidate_inset: float | None = None, align_picks: bool | None = None,
-                  perturb: float = 0.0) -> PrimitiveEnv:
+                  perturb: float = 0.0, objects_dir: str | None = None) -> PrimitiveEnv:
     """`gymnasium.make` of a task's registered env (:data:`TASK_IDS`), the settings passed as that
     env's keywords (None keeps the env's `candidate_inset` / `align_picks`; `perturb` moves the drop
-    poses, :class:`PrimitiveEnv`); unwrapped, because training and evaluation read the env's attributes."""
+    poses, :class:`PrimitiveEnv`; `objects_dir` a folder of meshes for clutter or suction); unwrapped,
+    because training and evaluation read the env's attributes."""
     if task not in TASK_IDS:
         raise ValueError(f"unknown task {task!r}; expected one of {TASKS}")
     if align_picks and task != "stacking":
@@ -31,6 +32,8 @@ def make_task_env(task: str, *, num_objects: int = 10, object_set: str | None = 
         kwargs |= {"num_objects": num_objects, "object_seed": object_seed}
         if object_set is not None:
             kwargs["object_set"] = object_set
+        if objects_dir is not None:
+            kwargs["objects_dir"] = objects_dir
     elif task == "arrangements":
         kwargs["case"] = case
     else:
@@ -41,7 +44,8 @@ def make_task_env(task: str, *, num_objects: int = 10, object_set: str | None = 
 def config_env(config: TrainConfig) -> PrimitiveEnv:
     """The env a training run steps: the task and sizes of `config`, objects seeded by its seed."""
     return make_task_env(config.task, num_objects=config.num_objects, object_set=config.object_set,
-                         case=config.case, goal_height=config.goal_height, max_actions=config.max_actions, object_seed=config.seed,
+                         objects_dir=config.objects_dir, case=config.case, goal_height=config.goal_height,
+                         max_actions=config.max_actions, object_seed=config.seed,
                          candidate_inset=config.candidate_inset, align_picks=config.align_picks)
 
 
