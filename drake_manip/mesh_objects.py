@@ -80,6 +80,11 @@ class MeshFolder:
         return cls(Path(cfg.meshes_dir), cfg.scale, density, ee.stroke if ee.type == "parallel_gripper" else None,
                    scenario.plant)
 
+    def objects(self, count: int, rng: np.random.Generator) -> list[ObjectSpec]:
+        """:func:`mesh_objects` of this folder: what `objects.make_objects` returns for the meshes set
+        (it calls this method rather than importing this module, which imports it)."""
+        return mesh_objects(self, count, rng)
+
 
 @dc.dataclass(frozen=True)
 class MeshObject:

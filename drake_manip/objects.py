@@ -419,9 +419,7 @@ def make_objects(object_set: str, count: int, rng: np.random.Generator, *,
     if object_set == MESH_SET:
         if meshes is None:
             raise ValueError("the meshes object set needs meshes=MeshFolder(folder, ...)")
-        from drake_manip.mesh_objects import mesh_objects
-
-        return mesh_objects(meshes, count, rng)
+        return meshes.objects(count, rng)
     density = DENSITY_KG_M3[object_set]
     order = rng.permutation(len(TOY_BLOCK_KINDS)) if object_set == "toy_blocks" else None
     specs = []
