@@ -157,7 +157,7 @@ def test_nonsense_counts_are_refused_naming_the_flag(script, capsys, tmp_path):
         (evaluate.main, ["--weights", str(weights), "--task", "clutter", "--runs", "-1"], "--runs: expected an integer >= 1, got '-1'"),
         (evaluate.main, ["--weights", str(weights), "--task", "clutter", "--num-objects", "0"],
          "--num-objects: expected an integer >= 1, got '0'"),  # was read as "not given": 30 objects
-        (evaluate.main, ["--weights", str(weights), "--task", "clutter", "--perturb", "-1e-6"],
+        (evaluate.main, ["--weights", str(weights), "--task", "clutter", "--perturb=-1e-6"],
          "--perturb: expected a finite number >= 0, got '-1e-6'"),
     ]:
         with pytest.raises(SystemExit):
