@@ -59,8 +59,8 @@ class _Execution:
 
     def __deepcopy__(self, memo) -> "_Execution":
         """Itself: an execution is never changed in place (updates make a new one), and Drake clones
-        abstract state at every plant step, where a deep copy of the phases' trajectories cost
-        about a fifth of the simulation's wall time."""
+        abstract state at every plant step, where a deep copy of the phases' trajectories took
+        18 % of an arm motion's py-spy samples."""
         return self
 
 
