@@ -12,6 +12,10 @@ import time
 
 import numpy as np
 
+# The tree under test is the one on PYTHONPATH: an editable install of another checkout must not
+# supply the modules that tree lacks (its meta-path finder would, after the path's own lookup).
+sys.meta_path = [f for f in sys.meta_path if not getattr(f, "__module__", "").startswith("__editable__")]
+
 
 
 def _advance(station, simulator, t_end: float) -> None:
