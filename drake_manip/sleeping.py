@@ -29,7 +29,6 @@ REST_TIME_S = 0.25   # s: how long an object must have been at rest before it sl
 WAKE_MARGIN = 0.02   # m: added to the reach of the tool and of moving objects
 LOOKAHEAD_S = 0.1    # s: the reach grows by what the tool or a moving object covers in this time
 PARKED_Y = 4.0       # m: objects beyond this y are in the parking row (`objects.park`), never woken
-FILTERS_KEPT = 256   # filter declarations remembered (far more than one primitive, a snapshot's age, makes)
 
 
 class Sleeper:
@@ -57,7 +56,7 @@ class Sleeper:
         self._geometries = [list(plant.GetCollisionGeometriesForBody(b)) for b in self._bodies]
         bodies = [plant.get_body(BodyIndex(i)) for i in range(plant.num_bodies())]
         self._fixtures = [g for b in bodies if plant.IsAnchored(b) for g in plant.GetCollisionGeometriesForBody(b)]
-        self._filters = []  # the last filter declarations made: a restored snapshot may hold any of them
+        self._filter_id = None  # the declaration in force; a context set back to before it no longer holds it
         self._filtered: frozenset[int] = frozenset()
         self.locks = 0   # how many times an object was put to sleep (for benchmarks and tests)
         self.wakes = 0
@@ -88,11 +87,9 @@ class Sleeper:
     def update(self, root_context) -> None:
         """Wake the sleepers something may reach, then put to sleep the objects that have rested
         REST_TIME_S out of reach of the tool and of every moving object."""
-        t = root_context.get_time()
-        restored = t < self._last_time  # a snapshot was restored: what was recorded since means nothing
-        if restored:
-            self._rest_since[:] = np.inf
-        self._last_time = t
+        if root_context.get_time() < self._last_time:  # a context was set back without `resync`
+            self.resync(root_context)
+        t = self._last_time = root_context.get_time()
         plant_context = self._plant.GetMyMutableContextFromRoot(root_context)
         if not self._bodies:
             return
@@ -123,21 +120,21 @@ class Sleeper:
             self._bodies[i].Lock(plant_context)
             self._rest_since[i] = np.inf
             self.locks += 1
-        self._filter(root_context, self.asleep(root_context), restored)
+        self._filter(root_context, self.asleep(root_context), restored=False)
 
     def _filter(self, root_context, sleeping: list[int], restored: bool) -> None:
         """Exclude contact among the sleeping objects and the fixtures (nothing but the sleepers
-        changed); any earlier declaration the context still holds goes first."""
+        changed); the earlier declaration goes first."""
         if frozenset(sleeping) == self._filtered and not restored:
             return
         manager = self._scene_graph.collision_filter_manager(
             self._scene_graph.GetMyMutableContextFromRoot(root_context))
-        for filter_id in self._filters:
-            manager.RemoveDeclaration(filter_id)  # False, and nothing done, where it is not in this context
-        self._filters = self._filters[-FILTERS_KEPT + 1:]
+        if self._filter_id is not None:
+            manager.RemoveDeclaration(self._filter_id)  # False, and nothing done, where it is not in this context
+            self._filter_id = None
         if sleeping:
             ids = [g for i in sleeping for g in self._geometries[i]] + self._fixtures
-            self._filters.append(manager.ApplyTransient(CollisionFilterDeclaration().ExcludeWithin(GeometrySet(ids))))
+            self._filter_id = manager.ApplyTransient(CollisionFilterDeclaration().ExcludeWithin(GeometrySet(ids)))
         self._filtered = frozenset(sleeping)
 
     def _positions(self, plant_context) -> np.ndarray:

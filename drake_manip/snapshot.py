@@ -15,6 +15,11 @@ class Recovery:
     sim_time: float
 
 
+def recovery_records(recoveries: list[Recovery]) -> list[dict]:
+    """The recoveries as results files and env `info` keep them."""
+    return [dc.asdict(r) for r in recoveries]
+
+
 class Snapshot:
     """What a station's simulator needs to go back to a moment: time, discrete and abstract state
     (plant, planner, end effector), which joints and bodies are locked, and the primitive request in

@@ -188,18 +188,16 @@ class Station:
         """
         rng = rng if rng is not None else np.random.default_rng(self.scenario.objects.seed)
         snapshot = Snapshot(self, simulator)
-        for attempt in range(SPAWN_TRIES):
+        for attempt in range(1, SPAWN_TRIES + 1):
             try:
                 return self._drop_and_settle(simulator, rng, perturb, perturb_rng)
             except RuntimeError as error:
-                last = attempt == SPAWN_TRIES - 1
                 if recoveries is not None:
-                    recoveries.append(Recovery("spawn", f"drop {attempt + 1}: {error}", not last,
+                    recoveries.append(Recovery("spawn", f"drop {attempt}: {error}", attempt < SPAWN_TRIES,
                                                round(simulator.get_context().get_time(), 3)))
                 snapshot.restore()
-                if last:
+                if attempt == SPAWN_TRIES:
                     raise RuntimeError(f"spawning failed {SPAWN_TRIES} times; last: {error}") from error
-        raise AssertionError("unreachable")
 
     def _drop_and_settle(self, simulator: Simulator, rng: np.random.Generator, perturb: float,
                          perturb_rng: np.random.Generator | None) -> float:

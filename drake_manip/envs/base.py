@@ -63,7 +63,7 @@ from drake_manip.ejection import EjectionGuard
 from drake_manip.planning import PUSH_LENGTH
 from drake_manip.recovery import SimulationFailed, run_recoverable
 from drake_manip.scenario import Scenario, load_scenario
-from drake_manip.snapshot import Recovery, Snapshot
+from drake_manip.snapshot import Recovery, Snapshot, recovery_records
 from drake_manip.station import build_station
 from drake_manip.success import heightmap_changed, object_lifted
 
@@ -461,7 +461,7 @@ class PrimitiveEnv(gym.Env):
             "objects_total": self._objects_total,
             "objects_in_play": int(np.count_nonzero(self._in_play)),
             "objects_ejected": self._ejected,
-            "recoveries": [dc.asdict(r) for r in self._recoveries],
+            "recoveries": recovery_records(self._recoveries),
             "objects_in_workspace": int(np.count_nonzero(self._in_workspace(p_WO, self.obs_workspace))),
             "objects_held": [names[i] for i in self._held()],
             "object_positions": {names[i]: p_WO[i].tolist() for i in np.flatnonzero(self._in_play)},

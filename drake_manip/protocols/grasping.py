@@ -23,7 +23,7 @@ from scipy import ndimage
 from drake_manip.grasp import RobotGrasp
 from drake_manip.planning import FINGERTIP_BELOW_TCP, PLACE_FINGERTIP_HEIGHT, pick_tcp_height
 from drake_manip.recovery import SimulationFailed, recoverable, run_recoverable
-from drake_manip.snapshot import Recovery, Snapshot
+from drake_manip.snapshot import Recovery, Snapshot, recovery_records
 from drake_manip.success import heightmap_changed, object_in_bin, object_lifted
 
 Policy = Callable[[object, object], list[RobotGrasp]]  # candidates, best first
@@ -225,11 +225,6 @@ def attempt_pick_and_place(station, simulator, policy: Policy, policy_name: str,
     return Attempt(run, index, policy_name, record, pick.status, bool(pick.grasped), bool(placed),
                    placed[0] if placed else None, times, _outcome(station, p_before, p_lifted, p_after),
                    recovery_records(recoveries))
-
-
-def recovery_records(recoveries: list[Recovery]) -> list[dict]:
-    """The recoveries as results files keep them."""
-    return [dc.asdict(r) for r in recoveries]
 
 
 

@@ -16,10 +16,11 @@ from drake_manip.objects import perturbation_rng
 from drake_manip.parallel import run_episodes
 from drake_manip.protocols.grasping import (
     POLICIES, Attempt, attempt_pick_and_place, objects_on_table, observed_heightmap, simulation_failure,
-    recovery_records, still_failing, summarize,
+    still_failing, summarize,
 )
 from drake_manip.protocols.results import print_summary, resumable_runs
 from drake_manip.protocols.settings import DEFAULT_AVERAGE_HALF_TURN, RunSettings, protocol_scenario, run_settings
+from drake_manip.snapshot import recovery_records
 
 
 def run_one(settings: RunSettings, key: tuple[str, int], meshcat=None, record_to: Path | None = None
