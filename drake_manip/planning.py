@@ -66,7 +66,8 @@ class PrimitiveRequest:
 class Phase:
     """A timed joint path with the end-effector command held during it.
 
-    `until` names a condition that ends it early ("sealed": the suction cup sealed); `then`
+    `until` names a condition that ends it early ("sealed": the suction cup sealed; "still": the
+    gripper's fingers stopped, see `systems.planner.STILL_SPEED`); `then`
     builds the following phase from the joint configuration where this one stopped. `ee_ramp`
     (start, end) instead moves the command linearly over the phase between these offsets from the
     gripper width measured when it starts.
@@ -310,7 +311,8 @@ class MotionPlanner:
         qs_up, up = self._chain(qs_down[-1], target, above, "pick lift")
         return [Phase(self.joint_move(q_now, q_above), self._open, "move above"),
                 Phase(down, self._open, "approach"),
-                Phase(self.hold(qs_down[-1], 0.4), 0.0, "close"),
+                Phase(self.hold(qs_down[-1], 0.4), 0.0, "close",
+                      until="still" if self.scenario.end_effector.close_until_still else None),
                 Phase(up, 0.0, "lift")]
 
     def _plan_suction_pick(self, p, theta, q_now):

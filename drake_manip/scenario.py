@@ -78,6 +78,10 @@ class EndEffectorConfig:
     # to 5.7 mm off the tool axis while a place eased off). Needs a
     # SAP-based plant (contact_approximation sap, similar or lagged).
     coupled_fingers: bool = False
+    # A pick's close ends once the fingers have stopped on the object (`planner.STILL_SPEED`, at
+    # least `planner.STILL_AFTER` into it) rather than after its full 0.4 s: the fingers stop
+    # 0.1-0.2 s in, and the rest is simulated standing still.
+    close_until_still: bool = False
     cup_radius: float = 0.015
     cup_length: float = 0.10
     max_load: float = 15.0

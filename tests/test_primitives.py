@@ -50,6 +50,28 @@ def test_pick_lifts_a_cube(rl_two_cubes):
     assert object_lifted(z0, _p(station, simulator, 0)[2])
 
 
+def test_a_close_until_still_ends_once_the_fingers_stop_and_the_pick_still_lifts(rl_two_cubes):
+    """The RL cell's picks lift once the fingers have stopped on the cube, not after the full 0.4 s
+    close: the same pick with the full close takes longer and grasps the same."""
+    station, simulator = rl_two_cubes
+    assert station.scenario.end_effector.close_until_still
+    durations = {}
+    for until_still in (True, False):
+        station.scenario.end_effector.close_until_still = until_still
+        try:
+            _place(station, simulator, 0, [0.5, 0.05], yaw=0.3)
+            _place(station, simulator, 1, [0.45, -0.12])
+            run_primitive(station, simulator, "home")
+            z0 = _p(station, simulator, 0)[2]
+            result = run_primitive(station, simulator, "pick", [0.5, 0.05, CUBE], 0.3).result
+        finally:
+            station.scenario.end_effector.close_until_still = True
+        assert result.status == "done" and result.grasped, result.message
+        assert object_lifted(z0, _p(station, simulator, 0)[2])
+        durations[until_still] = result.sim_end - result.sim_start
+    assert durations[False] - durations[True] > 0.1
+
+
 def test_place_on_another_cube_raises_the_stack_by_one(rl_two_cubes):
     station, simulator = rl_two_cubes
     table = station.scenario.workspace.table_height

@@ -18,7 +18,7 @@ initial configuration, parked out of the camera's view), holding whatever it pic
 
 Success flag X (`info["success"]`): push, the heightmap changed (> 300 cells by > 1 cm); pick, the
 gripper reports a grasp and an object in the gripper rose at least 5 cm (`lifted_object`, ground
-truth); place, the task's rule (default: an object held before was let go; stacking: the stack
+truth; judged at home, or right after the lift where the task removes what it picks); place, the task's rule (default: an object held before was let go; stacking: the stack
 measured from depth grew; suction: the object landed in the destination bin). A failed attempt is
 a step with X false. `info` also holds the executed action (`primitive`, `action`, `p_W`, `theta`),
 `planner_status` / `planner_message`, `grasped`, `heightmap_changed`, task progress P (`progress`,
@@ -149,6 +149,10 @@ class PrimitiveEnv(gym.Env):
     #: learner's candidates): 0 in general; stacking keeps them off a cube's edges. The keyword
     #: `candidate_inset` of `__init__` overrides it for one env.
     candidate_inset = 0.0
+    #: A successful pick takes the object out of the scene (`_park`) as soon as the lift has raised
+    #: it, before the way home: true where the task removes what it picks (clutter), as VPG's
+    #: simulation does, so the arm goes home empty-handed instead of simulating the carry.
+    removes_picked = False
 
     def __init__(self, scenario: Scenario, *, max_actions: int, n_angles: int = N_ANGLES,
                  max_failed_attempts: int = MAX_FAILED_ATTEMPTS, skip_unreachable: bool = True,
@@ -336,21 +340,28 @@ class PrimitiveEnv(gym.Env):
         p_WO_before = self._positions()
         if self.skip_unreachable and not held_before and self._nothing_within_reach(
                 depth, workspace, primitive, row, col, theta):
-            status, message, grasped = "skipped", "nothing within reach in the heightmap", False
+            status, message, grasped, removed = "skipped", "nothing within reach in the heightmap", False, None
         else:
-            status, message, grasped = self._run(primitive, p_W, theta)
+            status, message, grasped, removed = self._run(primitive, p_W, theta, p_WO_before)
         p_WO_after = self._positions()
         held_after = self._held()
-        lifted = next((i for i in held_after if primitive == "pick"
-                       and object_lifted(p_WO_before[i, 2], p_WO_after[i, 2])), None)
+        lifted = removed if self.removes_picked else self._lifted(primitive, held_after, p_WO_before, p_WO_after)
         return Transition(primitive, (PRIMITIVES.index(primitive), row, col, k), float(theta), p_W,
                           status, message, grasped, held_before, held_after, p_WO_before, p_WO_after,
                           lifted)
 
-    def _run(self, primitive: str, p_W, theta: float) -> tuple[str, str, bool]:
+    @staticmethod
+    def _lifted(primitive: str, held: list[int], p_WO_before: np.ndarray, p_WO_now: np.ndarray) -> int | None:
+        """The held object a pick raised at least 5 cm (`object_lifted`), if any."""
+        return next((i for i in held if primitive == "pick" and object_lifted(p_WO_before[i, 2], p_WO_now[i, 2])),
+                    None)
+
+    def _run(self, primitive: str, p_W, theta: float, p_WO_before: np.ndarray) -> tuple[str, str, bool, int | None]:
         """Simulate the primitive and the way home, each `recoverable`: (planner status, message,
-        grasped). If a retry fails too, the scene is back to before the step, whose status says so."""
+        grasped, the object removed after its lift when `removes_picked`). If a retry fails too,
+        the scene is back to before the step, whose status says so."""
         in_play, ejected = self._in_play.copy(), self._ejected
+        removed = None
         before = Snapshot(self.station, self.simulator)
 
         def restored() -> None:  # what a failed try parked is back in the scene
@@ -362,6 +373,10 @@ class PrimitiveEnv(gym.Env):
                                      after_advance=self._park_ejected, on_restore=restored)
             result = step(primitive, p_W, theta).result
             status, message, grasped = result.status, result.message, bool(result.grasped)
+            if self.removes_picked and grasped:
+                removed = self._lifted(primitive, self._held(), p_WO_before, self._positions())
+                if removed is not None:
+                    self._park(removed)
             if status != "infeasible":  # the arm moved: park it out of the camera's view again
                 home = step("home").result
                 if home.status != "done":
@@ -369,10 +384,10 @@ class PrimitiveEnv(gym.Env):
         except SimulationFailed as error:
             before.restore()
             restored()
-            status, message, grasped = SIMULATION_FAILED, str(error), False
+            status, message, grasped, removed = SIMULATION_FAILED, str(error), False, None
         finally:
             self.simulator.clear_monitor()
-        return status, message, grasped
+        return status, message, grasped, removed
 
     def _executed_angle(self, primitive: str, depth: np.ndarray, row: int, col: int, k: int) -> float:
         """θ (rad) at which the primitive of angle bin `k` runs at cell (row, col): the bin's angle;
@@ -399,8 +414,8 @@ class PrimitiveEnv(gym.Env):
     def _held(self) -> list[int]:
         """Objects in play whose bounding sphere (plus HOLD_MARGIN) contains the tool point p_WT.
 
-        Between steps the arm is at home, far above the table, so an object that close to the
-        tool is in the gripper or on the suction cup.
+        Between steps the arm is at home, far above the table (and after a pick's lift 15 cm above
+        the pile), so an object that close to the tool is in the gripper or on the suction cup.
         """
         p_WT = self.station.tool_frame.CalcPoseInWorld(self._plant_context()).translation()
         distance = np.linalg.norm(self._positions() - p_WT, axis=1)

@@ -148,8 +148,12 @@ class Agent:
         ``rng`` when ``angle_rate`` > 0). The angle head learns only from rewarded angles, so
         without these draws it keeps whatever angle first succeeded.
         """
-        outputs = self.model.predict(*obs, prev_q)
         shape = tuple(np.shape(obs[1])[-2:])
+        allowed = stack_mask(mask, shape)
+        needed = [p for p, any_allowed in zip(PRIMITIVES, allowed.flatten(1).any(1).tolist()) if any_allowed]
+        if not needed:
+            raise ValueError("mask excludes every action")
+        outputs = self.model.predict(*obs, prev_q, primitives=needed)
         if (explorer is not None or angle_rate > 0) and rng is None:
             raise ValueError("an explorer or angle_rate needs rng, a numpy Generator, for its draws")
         if not 0 <= angle_rate <= 1:
@@ -157,9 +161,7 @@ class Agent:
         explored = explorer is not None and explorer.explore(rng)
         angle_explored = False
         if explored:
-            candidates = np.flatnonzero(stack_mask(mask, shape).numpy())
-            if candidates.size == 0:
-                raise ValueError("mask excludes every action")
+            candidates = np.flatnonzero(allowed.numpy())
             p, row, col = np.unravel_index(candidates[rng.integers(candidates.size)], (len(PRIMITIVES), *shape))
             primitive = PRIMITIVES[p]
             theta = _draw_angle(primitive, rng)

@@ -10,6 +10,7 @@ end_effector:
   finger_width: 0.02
   max_force: 40.0
   release_time: 0.5  # a place eases the grip off: opening at once kicked stacked cubes off
+  close_until_still: true  # a pick lifts once the fingers have stopped on the object
 camera:
   width: 640
   height: 480

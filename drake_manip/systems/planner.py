@@ -17,6 +17,11 @@ GRASP_MIN_WIDTH = 0.004
 #: in 2 greedy stacking episodes phases ended within 0.042 rad, and the pick that stalled 17 cm
 #: above a cube ended 0.25 rad short.
 OFF_PATH = 0.1
+#: m/s and s: a phase `until="still"` ends once the fingers move slower than STILL_SPEED, at least
+#: STILL_AFTER into it. Closing on RL-cell blocks, the fingers had slowed under 3 mm/s 0.15-0.21 s in
+#: (and stayed so); one sliding off a block's edge still moved at 15 mm/s 0.4 s in.
+STILL_SPEED = 0.003
+STILL_AFTER = 0.15
 
 
 @dc.dataclass(frozen=True)
@@ -138,7 +143,8 @@ class PrimitivePlanner(LeafSystem):
         phase = ex.phases[0]
         tau = t - ex.phase_start
         ee_state = self.get_input_port(2).Eval(context)
-        stopped_early = phase.until == "sealed" and ee_state[0] > 0.5
+        stopped_early = (phase.until == "sealed" and ee_state[0] > 0.5) or (
+            phase.until == "still" and tau >= STILL_AFTER and abs(ee_state[1]) < STILL_SPEED)
         if tau < phase.trajectory.end_time() and not stopped_early:
             if phase.ee_ramp is None:
                 return ex

@@ -52,6 +52,21 @@ def test_picking_each_cube_removes_it_until_the_workspace_is_empty(env):
     assert info["progress"] == pytest.approx(1.0)
 
 
+def test_a_picked_cube_is_removed_after_the_lift_and_the_arm_goes_home_empty_handed(env, monkeypatch):
+    from drake_manip.envs import base
+
+    _, info = env.reset(seed=0)
+    name = sorted(info["object_positions"])[0]
+    events = []
+    run = base.run_recoverable
+    monkeypatch.setattr(base, "run_recoverable", lambda station, simulator, primitive, *a, **k: (
+        events.append((primitive, int(np.count_nonzero(env._in_play)))), run(station, simulator, primitive, *a, **k))[1])
+    row, col = _cell(env, info["object_positions"][name])
+    _, _, _, _, info = env.step([PICK, row, col, 0])
+    assert info["success"] and info["lifted_object"] == name and info["objects_held"] == []
+    assert events == [("pick", 2), ("home", 1)]  # out of play before the way home
+
+
 def test_push_through_free_space_changes_nothing(env):
     _, info = env.reset(seed=0)
     row, col = _free_cell(env, info)

@@ -177,5 +177,5 @@ def test_angle_bins_round_trip_and_files_saved_before_them_load_with_an_angle_he
     legacy = {k: v for k, v in {"format": "drake_manip.romannet", **{k: str(v) for k, v in binned.config.items()}}.items()
               if k != "angle_bins"}
     old = RoManNet(channels=4, blocks=1, input_size=S).eval()
-    save_file(old.state_dict(), str(tmp_path / "old.safetensors"), metadata=legacy)
+    save_file({k: v.contiguous() for k, v in old.state_dict().items()}, str(tmp_path / "old.safetensors"), metadata=legacy)
     assert load_romannet(tmp_path / "old.safetensors").angle_bins == 0

@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 import torch
 
-from drake_manip.models.romannet import PRIMITIVES, RoManNet, heightmap_to_tensor
+from drake_manip.models.romannet import PRIMITIVES, RoManNet, best_action, heightmap_to_tensor
 from drake_manip.rl.agent import Agent, compute_target
 from drake_manip.rl.exploration import EpsilonGreedy
 from drake_manip.rl.replay import Batch
@@ -148,6 +148,23 @@ def test_act_explores_uniformly_within_the_mask_and_is_reproducible():
     greedy = agent.act(_scene(), mask=mask)
     assert not greedy.explored and greedy.primitive == "pick" and greedy.q == pytest.approx(greedy.q_map[greedy.row, greedy.col])
     assert greedy.q == pytest.approx(greedy.q_map[2:4, 5:7].max())
+
+
+def test_act_runs_only_the_nets_its_candidates_need_and_picks_what_all_three_maps_would():
+    agent = _agent()
+    ran = []
+    for primitive, net in agent.model.nets.items():
+        net.register_forward_hook(lambda module, args, out, p=primitive: ran.append(p))
+    mask = np.zeros((3, S, S), bool)
+    mask[PRIMITIVES.index("push"), :, : S // 2] = True
+    mask[PRIMITIVES.index("pick"), S // 2 - 2 : S // 2 + 2] = True
+    greedy = agent.act(_scene(), mask=mask)
+    assert sorted(ran) == ["pick", "push"]
+    everything = best_action(agent.model.predict(*_scene()), mask)
+    assert (greedy.primitive, greedy.row, greedy.col) == (everything.primitive, everything.row, everything.col)
+    assert greedy.theta == pytest.approx(everything.theta)
+    with pytest.raises(ValueError, match="mask excludes every action"):
+        agent.act(_scene(), mask=np.zeros((3, S, S), bool))
 
 
 def test_angle_draws_keep_the_greedy_pixel_and_draw_only_theta():

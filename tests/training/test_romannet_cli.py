@@ -180,7 +180,8 @@ def _romannet_weights(folder: Path, tensors_of_channels: int | None = None) -> P
 
         with safe_open(str(model), framework="pt") as f:
             header = f.metadata()
-        save_file(RoManNet(tensors_of_channels, blocks=1).state_dict(), str(path), metadata=header)
+        save_file({k: v.contiguous() for k, v in RoManNet(tensors_of_channels, blocks=1).state_dict().items()}, str(path),
+                  metadata=header)
     return path
 
 
