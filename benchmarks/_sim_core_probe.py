@@ -46,15 +46,16 @@ def pick_attempts(attempts: int, seed: int) -> dict:
     simulator = station.create_simulator()
     station.spawn_objects(simulator, np.random.default_rng(seed))
     context = simulator.get_context()
-    walls, sims, successes = [], [], 0
+    walls, cpus, sims, successes = [], [], [], 0
     while len(walls) < attempts and objects_on_table(station, context):
-        t0, s0 = time.perf_counter(), context.get_time()
+        t0, c0, s0 = time.perf_counter(), time.process_time(), context.get_time()
         attempt = attempt_pick_and_place(station, simulator, POLICIES["grconvnet"], "grconvnet", 0, len(walls))
         walls.append(time.perf_counter() - t0)
+        cpus.append(time.process_time() - c0)
         sims.append(context.get_time() - s0)
         successes += bool(attempt.success)
     return {"attempts": len(walls), "successes": successes, "wall_s": float(np.median(walls)),
-            "wall_s_mean": float(np.mean(walls)), "sim_s": float(np.median(sims)),
+            "wall_s_mean": float(np.mean(walls)), "cpu_s": float(np.median(cpus)), "sim_s": float(np.median(sims)),
             "real_time_factor": float(np.sum(sims) / np.sum(walls))}
 
 
@@ -79,11 +80,12 @@ def rl_steps(steps: int) -> dict:
             env = trainer.env
             obs, info = env.reset(seed=0)
             context = env.simulator.get_context()
-            walls, sims = [], []
+            walls, cpus, sims = [], [], []
             for _ in range(steps):
-                t0, s0 = time.perf_counter(), context.get_time()
+                t0, c0, s0 = time.perf_counter(), time.process_time(), context.get_time()
                 _, obs, terminated, truncated, info = act_and_step(env, trainer.agent, obs, info)
                 walls.append(time.perf_counter() - t0)
+                cpus.append(time.process_time() - c0)
                 sims.append(context.get_time() - s0)
                 if terminated or truncated:
                     obs, info = env.reset(seed=1)
@@ -94,7 +96,8 @@ def rl_steps(steps: int) -> dict:
             iteration = (time.perf_counter() - t0) / steps
         finally:
             trainer.close()
-    return {"steps": steps, "wall_s": float(np.median(walls)), "sim_s": float(np.median(sims)),
+    return {"steps": steps, "wall_s": float(np.median(walls)), "cpu_s": float(np.median(cpus)),
+            "sim_s": float(np.median(sims)),
             "real_time_factor": float(np.sum(sims) / np.sum(walls)), "iterations_per_hour": 3600 / iteration}
 
 

@@ -8,6 +8,8 @@ runs the baseline and then this checkout on each measure, so both meet the same 
 table gives each tree's median over the rounds and the speed-up (baseline time / ours):
 - pick attempt: GR-ConvNet pick and place in the 10-object grasping clutter (seed --seed), wall
   seconds per attempt, simulated seconds per attempt and the real-time factor of the attempts;
+  also the process's CPU seconds per attempt (and per RL step), which other jobs on the machine
+  disturb less than wall time;
 - RL env step: greedy steps of an untrained RoManNet in ClutterRemoval (10 toy blocks), and
   training iterations per hour (act, step, learn);
 - 30 settled toy blocks, arm still: real-time factor over --sim-seconds;
@@ -89,8 +91,9 @@ def main(argv=None) -> Path:
         for t in trees:
             rows.append({"measure": m, "tree": t, **{k: median(m, t, k) for k in keys}})
         row = {"measure": m, "tree": "speed-up"}
-        if "wall_s" in keys:
-            row["wall_s"] = median(m, "baseline", "wall_s") / median(m, "ours", "wall_s")
+        for k in ("wall_s", "cpu_s"):
+            if k in keys:
+                row[k] = median(m, "baseline", k) / median(m, "ours", k)
         for k in ("real_time_factor", "iterations_per_hour"):
             if k in keys:
                 row[k] = median(m, "ours", k) / median(m, "baseline", k)

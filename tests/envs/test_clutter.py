@@ -59,8 +59,11 @@ def test_a_picked_cube_is_removed_after_the_lift_and_the_arm_goes_home_empty_han
     name = sorted(info["object_positions"])[0]
     events = []
     run = base.run_recoverable
-    monkeypatch.setattr(base, "run_recoverable", lambda station, simulator, primitive, *a, **k: (
-        events.append((primitive, int(np.count_nonzero(env._in_play)))), run(station, simulator, primitive, *a, **k))[1])
+    def recorded(station, simulator, primitive, *args, **kwargs):
+        events.append((primitive, int(np.count_nonzero(env._in_play))))
+        return run(station, simulator, primitive, *args, **kwargs)
+
+    monkeypatch.setattr(base, "run_recoverable", recorded)
     row, col = _cell(env, info["object_positions"][name])
     _, _, _, _, info = env.step([PICK, row, col, 0])
     assert info["success"] and info["lifted_object"] == name and info["objects_held"] == []
