@@ -36,7 +36,10 @@ tables:
     dissertation_heading: dissertation (cases fully completed / completion / efficiency)
     note: >
       Target: all 11 cases at 100 % completion (the dissertation: 10 of 11), action efficiency >= 90 %.
-      The dissertation gives the figures over all cases only.
+      The dissertation gives the figures over all cases only. Ours: `python training/evaluate_romannet.py
+      --weights drake_manip/models/pretrained/romannet_clutter.safetensors --task arrangements --runs 30
+      --seed 0` (code of d44575e, resumed across stops): 11 of 11 cases at 100 % completion, action
+      efficiency 95.9-112.2 % per case; met.
     rows:
       - label: RoManNet (shipped clutter weights), 30 runs per case
         files: [results/romannet_arrangements/test_30runs.json]
