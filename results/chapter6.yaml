@@ -23,8 +23,8 @@ tables:
         files: [results/romannet_clutter/test_30_blocks.json]
         expect: {task: clutter, num_objects: 30}
         dissertation: 100 / 96.2 / 94.6 (adversarial)
-      - label: the same, on the sleeping and recovering simulation core (d44575e)
-        files: [results/romannet_clutter/test_30_blocks_sleeping_core.json]
+      - label: the same, on the faster RL step (7881e72)
+        files: [results/romannet_clutter/test_30_blocks_7881e72.json]
         expect: {task: clutter, num_objects: 30}
       - label: RoManNet (shipped clutter weights), 10 toy blocks
         files: [results/romannet_clutter/test_10_blocks.json]
@@ -75,6 +75,9 @@ tables:
         dissertation: "94"
       - label: height 4, align_picks (--seed 0)
         files: [results/romannet_stacking/test_seed0.json]
+        expect: {task: stacking, goal_height: 4, align_picks: true, seed: 0}
+      - label: the same, on the faster RL step (7881e72)
+        files: [results/romannet_stacking/h4_align_7881e72.json]
         expect: {task: stacking, goal_height: 4, align_picks: true, seed: 0}
       - label: height 5, net's angle
         files: [results/romannet_stacking/h5_net_angle.json]
