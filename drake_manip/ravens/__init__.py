@@ -15,6 +15,8 @@ TASKS = {
     "align-box-corner": "drake_manip.ravens.tasks.align_box_corner:AlignBoxCorner",
     "stack-block-pyramid": "drake_manip.ravens.tasks.stack_block_pyramid:StackBlockPyramid",
     "towers-of-hanoi": "drake_manip.ravens.tasks.towers_of_hanoi:TowersOfHanoi",
+    "palletizing-boxes": "drake_manip.ravens.tasks.palletizing_boxes:PalletizingBoxes",
+    "packing-boxes": "drake_manip.ravens.tasks.packing_boxes:PackingBoxes",
 }
 
 

@@ -43,6 +43,7 @@ from drake_manip.ravens import cameras
 from drake_manip.ravens import heightmap_spec as spec
 from drake_manip.recovery import SimulationFailed, run_recoverable
 from drake_manip.scenario import load_scenario
+from drake_manip.sleeping import PARKED_Y
 from drake_manip.snapshot import recovery_records
 from drake_manip.station import build_station
 
@@ -55,6 +56,7 @@ POS_EPS = 0.01            # m: Ravens' default position tolerance of a goal pose
 ROT_EPS = np.deg2rad(15)  # rad: Ravens' default yaw tolerance
 DROP_TRIES = 20           # draws of an episode's object poses before giving up
 FIXTURE_PARK_X = 1.0      # m: unused fixtures park this far along x from the objects' parking row
+ZONE_POINT_SPACING = 0.02  # m: Ravens' grid of an object's points for the zone reward
 
 
 def yaw_of(X: RigidTransform) -> float:
@@ -82,6 +84,29 @@ def pose_match(X_WO: RigidTransform, X_WG: RigidTransform, symmetry: float | Non
         return True
     d = (yaw_of(X_WO) - yaw_of(X_WG)) % symmetry
     return min(d, symmetry - d) <= rot_eps
+
+
+def nearest_turn(X_WO: RigidTransform, X_WG: RigidTransform, symmetry: float) -> RigidTransform:
+    """The object's goal pose for a place: at X_WG's (x, y) and X_WO's height, its yaw turned from
+    X_WO's the shortest way to one equal to X_WG's modulo `symmetry` (rad)."""
+    turn = wrap(yaw_of(X_WG) - yaw_of(X_WO))
+    turn -= symmetry * np.round(turn / symmetry)
+    return planar(*X_WG.translation()[:2], X_WO.translation()[2], yaw_of(X_WO) + turn)
+
+
+def box_points(size) -> np.ndarray:
+    """p_OQ (3, n): Ravens' sample of a box of `size` (xyz) centred at O for the zone reward, the
+    centres of the cells of a grid about ZONE_POINT_SPACING on a side that fills the box."""
+    axes = [(np.arange(n) + 0.5) / n * d - d / 2
+            for d, n in ((d, max(1, int(np.ceil(d / ZONE_POINT_SPACING - 1e-9)))) for d in size)]
+    return np.stack([g.ravel() for g in np.meshgrid(*axes, indexing="ij")])
+
+
+def in_zone(X_WZ: RigidTransform, size_xy, p_WQ: np.ndarray) -> np.ndarray:
+    """Which of the points p_WQ (3, n) lie over the zone of `size_xy` centred at frame Z (Ravens'
+    zone test: the point's (x, y) in Z within the zone's half sizes, height ignored)."""
+    p_ZQ = X_WZ.inverse().multiply(p_WQ)
+    return np.all(np.abs(p_ZQ[:2]) < np.asarray(size_xy, float)[:, None] / 2, axis=0)
 
 
 @dc.dataclass(frozen=True)
@@ -153,6 +178,10 @@ class RavensEnv(gym.Env):
         """The scripted expert's next action (same format as `action_space`) from the true poses."""
         raise NotImplementedError
 
+    def _between_steps(self) -> None:
+        """Change the scene after a step's primitives, before it is observed (palletizing brings
+        its next box); by default nothing."""
+
     # ---- gymnasium API ----------------------------------------------------------------------
     def reset(self, *, seed: int | None = None, options: dict | None = None):
         """Restore the initial state, spawn the task from `np_random`, let it settle, observe."""
@@ -169,8 +198,7 @@ class RavensEnv(gym.Env):
             self.station.sleeper.resync(context)
         self._recoveries = []
         self._spawn(self.np_random)
-        objects.settle(self.simulator, self.station.plant, self.station.object_instances, max_time=SETTLE_TIME,
-                       table_xy=self.station.scenario.workspace.table_xy(), between=self.station.between_advances)
+        self.settle()
         self._stages = self.stages()
         self._stage, self._banked, self._steps, self._done = 0, 0.0, 0, False
         self._total = self._task_reward()
@@ -183,6 +211,7 @@ class RavensEnv(gym.Env):
             raise gym.error.ResetNeeded("call reset() before step(): the episode ended or never began")
         pick, place = self._decode(action)
         report = self._pick_and_place(pick, place)
+        self._between_steps()
         obs = self._observe()
         total = self._task_reward()
         reward, self._total = total - self._total, total
@@ -220,21 +249,38 @@ class RavensEnv(gym.Env):
         """Take pickable object i out of the episode (parked far away, locked)."""
         objects.park(self.station.plant, self._plant_context(), self._bodies[i], i)
 
+    def unpark(self, i: int, X_WO: RigidTransform) -> None:
+        """Bring parked object i into the episode at X_WO, at rest (`settle` lets it come down)."""
+        self._bodies[i].Unlock(self._plant_context())
+        self.set_pose(i, X_WO)
+
+    def settle(self) -> None:
+        """Simulate until the objects rest (SETTLE_TIME at most); those that fell off the table park."""
+        objects.settle(self.simulator, self.station.plant, self.station.object_instances, max_time=SETTLE_TIME,
+                       table_xy=self.station.scenario.workspace.table_xy(), between=self.station.between_advances)
+
+    def zone_fraction(self, items, X_WZ: RigidTransform, size_xy) -> float:
+        """Ravens' zone reward: of the points (`box_points`) of every (object index, box size) in
+        `items`, the fraction over the zone of `size_xy` at X_WZ (parked objects count as out)."""
+        inside = [in_zone(X_WZ, size_xy, self.pose(i).multiply(box_points(size))) for i, size in items]
+        return float(np.concatenate(inside).mean())
+
     def park_fixture(self, j: int) -> None:
         """Take fixture j out of the episode: locked in a parking row beside the objects' one."""
         p_WPark = objects.p_WPark0 + [FIXTURE_PARK_X, j * objects.PARK_SPACING, 0.0]
         self.fix(j, RigidTransform(p_WPark))
 
     def in_play(self, i: int) -> bool:
-        """Object i is in this episode (not parked)."""
-        return not self._bodies[i].is_locked(self._plant_context())
+        """Object i is in this episode: not in the parking row (a locked object may be asleep,
+        `drake_manip.sleeping`, and still in play)."""
+        return bool(self.pose(i).translation()[1] < PARKED_Y)
 
-    def drop_poses(self, specs: list[ObjectSpec], rng: np.random.Generator, margin: float = 0.05):
+    def drop_poses(self, specs: list[ObjectSpec], rng: np.random.Generator, margin: float = 0.05, region=None):
         """Non-overlapping upright poses resting on the table, random yaw, inside the reachable
-        part of the workspace (`margin` in from the bounds), drawn again (up to DROP_TRIES times)
-        while some do not fit; ValueError if they never do."""
-        lo = spec.BOUNDS[:2, 0] + [margin, margin]
-        hi = spec.BOUNDS[:2, 1] - [margin, margin]
+        part of the workspace or of `region` ((x, y) min, max), `margin` in from its bounds, drawn
+        again (up to DROP_TRIES times) while some do not fit; ValueError if they never do."""
+        lo, hi = (spec.BOUNDS[:2, 0], spec.BOUNDS[:2, 1]) if region is None else np.asarray(region, float)
+        lo, hi = lo + margin, hi - margin
         for attempt in range(DROP_TRIES):
             try:
                 return objects.sample_drop_poses(specs, lo, hi, 0.0, rng, layers=False, gap=0.0005, candidates=200)

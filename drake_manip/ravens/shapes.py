@@ -24,6 +24,7 @@ BOWL_RIM_HEIGHT = 0.02
 FIXTURE_CLEARANCE = 0.005  # m between the L-shaped block and its fixture's walls, each side
 FIXTURE_WALL = (0.01, 0.02)  # thickness, height
 MARKER = (0.006, 0.002)  # width, height of a goal zone's strips
+CONTAINER_WALL = (0.01, 0.03)  # thickness, height of packing-boxes' container
 
 
 def fixture(name: str, kind: str, boxes, color: str) -> ObjectSpec:
@@ -91,6 +92,18 @@ def corner_marker(name: str, size_xy, color: str = "green") -> ObjectSpec:
 def zone(name: str, size_xy, color: str = "gray") -> ObjectSpec:
     """A flat goal zone MARKER[1] thick."""
     return fixture(name, "zone", [((*size_xy, MARKER[1]), (0.0, 0.0, 0.0))], color)
+
+
+def pallet(name: str, size_xy, thickness: float, color: str = "gray") -> ObjectSpec:
+    """A flat pallet: one slab of `size_xy` (its frame at the slab's centre)."""
+    return fixture(name, "pallet", [((*size_xy, thickness), (0.0, 0.0, 0.0))], color)
+
+
+def container(name: str, inner_xy, wall=CONTAINER_WALL, color: str = "brown") -> ObjectSpec:
+    """An open box without a floor: walls of `wall` (thickness, height) just outside an inner
+    footprint `inner_xy` centred on the container's frame."""
+    a, b = np.asarray(inner_xy, float) / 2
+    return fixture(name, "container", _outline_walls(np.array([[-a, -b], [a, -b], [a, b], [-a, b]]), *wall), color)
 
 
 def corner_of_marker(size_xy) -> np.ndarray:

@@ -12,7 +12,7 @@ from __future__ import annotations
 import numpy as np
 
 from drake_manip.ravens import shapes
-from drake_manip.ravens.env import RavensEnv, Stage, planar, pose_match, wrap, yaw_of
+from drake_manip.ravens.env import RavensEnv, Stage, nearest_turn, planar, pose_match, yaw_of
 
 COLORS = ("purple", "blue", "green", "yellow", "orange", "red")
 LAYERS = ((0, 1, 2), (3, 4), (5,))  # blocks of each stage
@@ -54,7 +54,5 @@ class StackBlockPyramid(RavensEnv):
         blocks = [i for i in LAYERS[layer] if not self._placed(i, layer)] or list(LAYERS[layer])
         targets = self.targets(layer)
         free = [X for X in targets if not any(pose_match(self.pose(i), X, QUARTER) for i in LAYERS[layer])] or targets
-        X_WO, X_WG = self.pose(blocks[0]), free[0]
-        turn = wrap(yaw_of(X_WG) - yaw_of(X_WO))
-        turn -= QUARTER * np.round(turn / QUARTER)
-        return self.action(X_WO, planar(*X_WG.translation()[:2], X_WO.translation()[2], yaw_of(X_WO) + turn))
+        X_WO = self.pose(blocks[0])
+        return self.action(X_WO, nearest_turn(X_WO, free[0], QUARTER))
