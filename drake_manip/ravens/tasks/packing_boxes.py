@@ -84,19 +84,22 @@ class PackingBoxes(RavensEnv):
             else:
                 self.park(i)
 
+    def boxes(self) -> list[tuple[int, np.ndarray]]:
+        """(object index, size xyz) of the episode's boxes, largest footprint first."""
+        return [(i, size) for i, (_, size) in zip(self._members[self._k], self._layouts[self._k][1])]
+
     def slot(self, m: int):
-        """X_WS: where box m of the episode's layout goes (its centre, sides along the container's)."""
+        """X_WS: where the episode's box m goes (its centre, its sides along the container's)."""
         centre, size = self._layouts[self._k][1][m]
         X_WC = self.fixture_pose(self._k)
         return planar(*X_WC.multiply([*centre, 0.0])[:2], size[2] / 2, yaw_of(X_WC))
 
     def packed(self, boxes=None) -> float:
-        """The zone reward: the fraction of the points of `boxes` (positions in the layout; default
-        all) over the container's inner footprint."""
-        inner, parts = self._layouts[self._k]
-        members = self._members[self._k]
-        boxes = range(len(members)) if boxes is None else boxes
-        return self.zone_fraction([(members[m], parts[m][1]) for m in boxes], self.fixture_pose(self._k), inner)
+        """The zone reward: the fraction of the points of the episode's `boxes` (positions in
+        `boxes()`; default all) over the container's inner footprint."""
+        items = self.boxes()
+        items = items if boxes is None else [items[m] for m in boxes]
+        return self.zone_fraction(items, self.fixture_pose(self._k), self._layouts[self._k][0])
 
     def stages(self):
         return [Stage(1.0, self.packed)]
@@ -104,8 +107,7 @@ class PackingBoxes(RavensEnv):
     def oracle(self):
         """The largest box not wholly in the container to its slot, turned the shorter way (a box
         is symmetric by a half turn)."""
-        members = self._members[self._k]
-        todo = [m for m in range(len(members)) if self.packed([m]) < 1.0] or [0]
-        m = todo[0]
-        X_WO = self.pose(members[m])
+        boxes = self.boxes()
+        m = next((m for m in range(len(boxes)) if self.packed([m]) < 1.0), 0)
+        X_WO = self.pose(boxes[m][0])
         return self.action(X_WO, nearest_turn(X_WO, self.slot(m), np.pi))
