@@ -97,8 +97,10 @@ def nearest_turn(X_WO: RigidTransform, X_WG: RigidTransform, symmetry: float) ->
 def box_points(size) -> np.ndarray:
     """p_OQ (3, n): Ravens' sample of a box of `size` (xyz) centred at O for the zone reward, the
     centres of the cells of a grid about ZONE_POINT_SPACING on a side that fills the box."""
-    axes = [(np.arange(n) + 0.5) / n * d - d / 2
-            for d, n in ((d, max(1, int(np.ceil(d / ZONE_POINT_SPACING - 1e-9)))) for d in size)]
+    axes = []
+    for d in size:
+        n = max(1, int(np.ceil(d / ZONE_POINT_SPACING - 1e-9)))
+        axes.append((np.arange(n) + 0.5) * d / n - d / 2)
     return np.stack([g.ravel() for g in np.meshgrid(*axes, indexing="ij")])
 
 
@@ -122,7 +124,8 @@ class RavensEnv(gym.Env):
 
     `models()` -> (objects the cup may pick, fixtures): built once per env; `_spawn(rng)` poses
     them for an episode (`set_pose`, `fix`, `park`); `stages()` the reward's stages for that
-    episode; `oracle()` the expert's next action. See the module docstring for the API.
+    episode; `oracle()` the expert's next action; `_between_steps()` may change the scene after
+    a step. See the module docstring for the API.
     """
 
     metadata = {"render_modes": ["rgb_array"], "render_fps": 1}
