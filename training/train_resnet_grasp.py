@@ -3,7 +3,8 @@
     python training/train_resnet_grasp.py --model multi --train data/single/folds --split object --fold 0 \
         --val data/single/val --out runs/resnet_multi_fold0
 Two stages (dissertation, ch. 4): stage 1 trains the new fully connected layers on the frozen
-backbone (SGD, lr 1e-3 uni / 6e-4 multi, decay 1e-6, momentum 0.9, batch 32, 30 / 50 epochs);
+backbone (SGD, lr 1e-3 uni / 6e-4 multi, decay 1e-6, momentum 0.9, batch 32, 30 / 50 epochs; the
+uni-modal head's output bias starts at the training set's mean grasp, --output-bias);
 stage 2 trains end to end, the rate cut on a plateau of the validation loss. The epoch kept is
 chosen on --val; with --split the held-out --fold is scored once, at the end, with that epoch.
 Linear-SVM baselines on the backbone's features: of the untrained backbone (what stage 1 sees)
@@ -48,13 +49,16 @@ from drake_manip.models.resnet_grasp_training import (  # noqa: E402
     extract_features,
     fit_svm,
     sgd,
+    start_at_mean,
     train_epoch,
     train_head,
 )
 
 MODELS = ("uni-rgb", "uni-rgd", "multi", "multi-vgg16")
-#: Stage-1 learning rate and epochs of the dissertation, per model family.
-STAGE1 = {"uni": (1e-3, 30), "multi": (6e-4, 50)}
+#: Stage-1 learning rate and epochs of the dissertation, and the start of the head's output bias
+#: (the multi-modal runs of docs/results.md started at zero), per model family.
+STAGE1 = {"uni": (1e-3, 30, "mean"), "multi": (6e-4, 50, "zero")}
+OUTPUT_BIASES = ("mean", "zero")
 
 
 def make_model(name: str, dropout: float):
@@ -77,6 +81,8 @@ def parse_args(argv=None):
     p.add_argument("--dropout", type=float, default=0.5)
     p.add_argument("--stage1-epochs", type=nonnegative_int, default=None, help="default 30 uni, 50 multi")
     p.add_argument("--stage1-lr", type=positive_float, default=None, help="default 1e-3 uni, 6e-4 multi")
+    p.add_argument("--output-bias", choices=OUTPUT_BIASES, default=None,
+                   help="start of the head's output bias: the mean training grasp or zero (default mean uni, zero multi)")
     p.add_argument("--decay", type=float, default=1e-6, help="time-based learning-rate decay of stage 1")
     p.add_argument("--momentum", type=float, default=0.9)
     p.add_argument("--batch-size", type=positive_int, default=32, help="stage-1 batch")
@@ -100,9 +106,10 @@ def parse_args(argv=None):
     if args.split is not None and len(args.train) > 1:
         p.error("--split cuts one --train dataset into folds: give one --train")
     family = "uni" if args.model.startswith("uni") else "multi"
-    lr, epochs = STAGE1[family]
+    lr, epochs, bias = STAGE1[family]
     args.stage1_lr = lr if args.stage1_lr is None else args.stage1_lr
     args.stage1_epochs = epochs if args.stage1_epochs is None else args.stage1_epochs
+    args.output_bias = bias if args.output_bias is None else args.output_bias
     check_fresh(args.out / "summary.json", args.resume, args.overwrite)
     return args
 
@@ -170,6 +177,8 @@ def main(argv=None) -> dict:
         train.epoch = 0
         calibrate_batch_norm(model, DataLoader(train, batch_size=args.batch_size, collate_fn=collate), device)
         features, targets = extract_features(model, train, args.views, args.batch_size, device)
+        if args.output_bias == "mean":
+            start_at_mean(model, targets)
         losses = train_head(model, features, targets, epochs=args.stage1_epochs, lr=args.stage1_lr, decay=args.decay,
                             momentum=args.momentum, batch_size=args.batch_size, seed=args.seed)
         state["stage1"] = {"train_loss": losses, "val": evaluate(model, val_loader, device),
@@ -215,7 +224,9 @@ def main(argv=None) -> dict:
     best_model, _ = load_grasp_model(best_path, device)
     summary = {"command": " ".join(shlex.quote(a) for a in [sys.executable, *sys.argv]), "model": args.model,
                "format": args.format, "split": formats.split_record(args), "size": args.size,
-               "crop_size": args.crop_size, "train_images": len(train), "val_images": len(val),
+               "crop_size": args.crop_size,
+               "stage1_settings": {"lr": args.stage1_lr, "epochs": args.stage1_epochs, "output_bias": args.output_bias},
+               "train_images": len(train), "val_images": len(val),
                "test_images": len(test) if test is not None else None, **state,
                "svm_trained": svm_baseline(best_model, train, val, test, args)}
     if test is not None:

@@ -1,7 +1,8 @@
 """The grasp predictors of the dissertation's chapter 4: one 5-D grasp (x, y, θ, h, w) per image.
 
 - :class:`UniModalGraspNet`: a ResNet-50 on one 3-channel image (RGB, or RGD: blue replaced by
-  rescaled depth); its last fully connected layer replaced by two, ReLU and dropout after the first.
+  rescaled depth); its last fully connected layer replaced by two, ReLU and dropout after the first,
+  on the pooled features L2-normalised as the multi-modal model's are.
 - :class:`MultiModalGraspNet`: two backbones (RGB; depth as gray repeated to 3 channels), their
   pooled features L2-normalised and concatenated, then three fully connected layers with ReLU and
   dropout after the first two. ``backbone="vgg16"`` gives the VGG16 variant.
@@ -36,6 +37,10 @@ BACKBONES = ("resnet50", "vgg16")
 #: Value of the ``format`` metadata field of these models' weight files.
 FORMAT = "drake_manip.resnet_grasp"
 MODALITIES = ("rgb", "rgd")
+#: What the uni-modal model does to its pooled features before the head: "l2" scales them to unit
+#: norm (raw ones, about 0.3 each over 2048 dimensions, left SGD's head at 1e-3 far from even the
+#: mean grasp after 30 epochs); "none" is what files written before that had (no field in them).
+FEATURE_NORMS = ("l2", "none")
 RESNET50_BLOCKS = (3, 4, 6, 3)
 #: Network input side (pixels; 64, what the CPU here allowed, not the dissertation's 224) and the side
 #: of the object-centred square of the camera image it shows.
@@ -154,22 +159,26 @@ def _check_input(x: torch.Tensor, name: str) -> None:
 
 
 class UniModalGraspNet(nn.Module):
-    """One backbone on a 3-channel image (RGB or RGD), then FC-ReLU-dropout-FC to the grasp."""
+    """One backbone on a 3-channel image (RGB or RGD), its features normalised by `feature_norm`
+    (FEATURE_NORMS), then FC-ReLU-dropout-FC to the grasp."""
 
     def __init__(self, modality: str = "rgb", hidden: int = 512, dropout: float = 0.5,
-                 backbone: str = "resnet50"):
+                 backbone: str = "resnet50", feature_norm: str = "l2"):
         super().__init__()
         if modality not in MODALITIES:
             raise ValueError(f"modality must be one of {MODALITIES}, got {modality!r}")
+        if feature_norm not in FEATURE_NORMS:
+            raise ValueError(f"feature_norm must be one of {FEATURE_NORMS}, got {feature_norm!r}")
         self.config = {"kind": "uni", "modality": modality, "hidden": hidden, "dropout": dropout,
-                       "backbone": backbone}
+                       "backbone": backbone, "feature_norm": feature_norm}
         self.backbone = make_backbone(backbone)
         self.head = fully_connected([self.backbone.features, hidden, GRASP_OUTPUTS], dropout)
 
     def features(self, image: torch.Tensor) -> torch.Tensor:
-        """The backbone's pooled features (what the SVM baseline regresses from)."""
+        """The backbone's pooled features, normalised as the head sees them (the SVM baseline's input)."""
         _check_input(image, "image")
-        return self.backbone(image)
+        features = self.backbone(image)
+        return F.normalize(features, dim=1) if self.config["feature_norm"] == "l2" else features
 
     def forward(self, image: torch.Tensor) -> torch.Tensor:
         return self.head(self.features(image))
@@ -311,6 +320,7 @@ def load_grasp_model(path: str | os.PathLike, device: str | torch.device | None 
                   "backbone": metadata["backbone"]}
         if kind == "uni":
             config["modality"] = metadata["modality"]
+            config["feature_norm"] = metadata.get("feature_norm", "none")  # files from before the field: raw
         model = build_model(kind, **config)
     except (KeyError, ValueError, TypeError) as exc:
         raise WeightsError(f"{path}: malformed or missing architecture metadata: {exc}") from exc

@@ -167,6 +167,17 @@ def classification_loss(logits: torch.Tensor, labels: torch.Tensor) -> torch.Ten
     return F.cross_entropy(logits, labels.long())
 
 
+@torch.no_grad()
+def start_at_mean(model: nn.Module, targets: np.ndarray) -> None:
+    """Set the bias of the head's output layer to the mean of `targets` (rows of encoded grasps), so
+    stage 1 starts from the training set's mean grasp and learns how each image differs from it."""
+    output = [m for m in model.head.modules() if isinstance(m, nn.Linear)][-1]
+    mean = np.asarray(targets, dtype=np.float32).mean(axis=0)
+    if mean.shape != (output.out_features,):
+        raise ValueError(f"targets must be rows of {output.out_features} numbers, got shape {np.shape(targets)}")
+    output.bias.copy_(torch.from_numpy(mean))
+
+
 def train_head(model: nn.Module, features: np.ndarray, targets: np.ndarray, *, epochs: int, lr: float,
                decay: float = 1e-6, momentum: float = 0.9, batch_size: int = 32, seed: int = 0,
                loss_fn=F.mse_loss) -> list[float]:

@@ -36,6 +36,33 @@ def test_uni_modal_regresses_one_grasp_per_image(modality):
     assert [type(m).__name__ for m in model.head] == ["Linear", "ReLU", "Dropout", "Linear"]
 
 
+def test_uni_modal_head_sees_unit_features_unless_the_file_predates_them():
+    model = UniModalGraspNet(hidden=8).eval()
+    image = torch.randn(3, 3, 64, 64)
+    assert model.config["feature_norm"] == "l2"
+    torch.testing.assert_close(model.features(image).norm(dim=1), torch.ones(3))
+    raw = UniModalGraspNet(hidden=8, feature_norm="none").eval()
+    torch.testing.assert_close(raw.features(image), raw.backbone(image))
+    with pytest.raises(ValueError, match="feature_norm must be one of"):
+        UniModalGraspNet(feature_norm="standard")
+
+
+def test_uni_weights_written_before_the_feature_norm_field_load_with_raw_features(tmp_path):
+    from safetensors import safe_open
+    from safetensors.torch import save_file
+
+    model = UniModalGraspNet(hidden=8, feature_norm="none").eval()
+    path = save_grasp_model(model, tmp_path / "new.safetensors")
+    with safe_open(str(path), framework="pt") as f:
+        header = {k: v for k, v in f.metadata().items() if k != "feature_norm"}  # as the earlier files were
+    old = tmp_path / "old.safetensors"
+    save_file({k: v.contiguous() for k, v in model.state_dict().items()}, str(old), metadata=header)
+    loaded, _ = load_grasp_model(old)
+    assert loaded.config["feature_norm"] == "none"
+    image = torch.randn(2, 3, 32, 32)
+    torch.testing.assert_close(loaded(image), model(image))
+
+
 @pytest.mark.parametrize("backbone, features", [("resnet50", 2048), ("vgg16", 512)])
 def test_multi_modal_concatenates_unit_features_of_both_backbones(backbone, features):
     model = MultiModalGraspNet(hidden=(32, 16), backbone=backbone).eval()

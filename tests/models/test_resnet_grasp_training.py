@@ -3,6 +3,7 @@
 import numpy as np
 import pytest
 import torch
+import torch.nn.functional as F
 from torch.utils.data import DataLoader
 
 from drake_manip.datasets.base import GraspSample
@@ -17,6 +18,7 @@ from drake_manip.models.resnet_grasp_training import (
     extract_features,
     fit_svm,
     sgd,
+    start_at_mean,
     train_epoch,
     train_head,
 )
@@ -109,6 +111,34 @@ def test_two_stage_training_lowers_the_loss(images, make):
     assert changed  # stage 2 trains the backbone too
     metrics = evaluate(model, DataLoader(fixed, batch_size=6, collate_fn=collate))
     assert metrics["images"] == 6 and np.isfinite(metrics["loss"]) and 0.0 <= metrics["iou_0.25"] <= 1.0
+
+
+@pytest.mark.parametrize("feature_norm", ["l2", pytest.param("none", marks=pytest.mark.xfail(
+    strict=True, reason="raw features: the head starts and ends far from the mean grasp"))])
+def test_uni_head_starts_at_the_mean_grasp_and_does_no_worse_on_new_objects(images, feature_norm):
+    torch.manual_seed(0)
+    model = UniModalGraspNet(modality="rgd", hidden=64, feature_norm=feature_norm)
+    train = GraspImageSet(images, WINDOW, size=32, crop_size=64, augment=True)
+    held_out = GraspImageSet([box_image(k) for k in range(6, 12)], WINDOW, size=32, crop_size=64, augment=True)
+    calibrate_batch_norm(model, DataLoader(train, batch_size=6, collate_fn=collate))
+    features, targets = extract_features(model, train, views=2, batch_size=6)
+    new_features, new_targets = extract_features(model, held_out, views=2, batch_size=6)
+    start_at_mean(model, targets)
+    mean = targets.mean(axis=0)
+    torch.testing.assert_close(model.head[-1].bias, torch.from_numpy(mean))
+
+    def loss(x, y):
+        with torch.no_grad():
+            return float(F.mse_loss(model.eval().head(torch.from_numpy(x)), torch.from_numpy(y)))
+
+    assert loss(features, targets) < 1.05 * np.mean((targets - mean) ** 2)
+    train_head(model, features, targets, epochs=30, lr=1e-3, batch_size=4)  # the dissertation's stage-1 rate
+    assert loss(new_features, new_targets) < 1.1 * np.mean((new_targets - mean) ** 2)
+
+
+def test_start_at_mean_refuses_targets_of_another_width():
+    with pytest.raises(ValueError, match="rows of 6 numbers"):
+        start_at_mean(UniModalGraspNet(hidden=8), np.zeros((4, 5)))
 
 
 def test_svm_baseline_regresses_every_output(images):

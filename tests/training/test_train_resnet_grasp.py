@@ -27,6 +27,7 @@ def test_train_resume_and_evaluate_a_fold(tiny_data, tmp_path, script, one_torch
               "--svm-c", "1.0"]
     first = train.main(common + ["--stage2-epochs", "1"])
     assert first["train_images"] == 2 and first["test_images"] == 2 and len(first["stage1"]["train_loss"]) == 2
+    assert first["stage1_settings"] == {"lr": 1e-3, "epochs": 2, "output_bias": "mean"}  # the uni default
     for svm in (first["svm_untrained"], first["svm_trained"]):
         assert svm["C"] == 1.0 and 0.0 <= svm["test"]["iou_0.25"] <= 1.0
     with pytest.raises(SystemExit, match="summary.json exists"):
@@ -34,7 +35,7 @@ def test_train_resume_and_evaluate_a_fold(tiny_data, tmp_path, script, one_torch
     resumed = train.main(common + ["--stage2-epochs", "2", "--resume"])
     assert [h["epoch"] for h in resumed["history"]] == [1, 2]
     model, metadata = load_grasp_model(tmp_path / "run" / "best.safetensors")
-    assert model.config["modality"] == "rgd" and metadata["input_size"] == "64"
+    assert model.config["modality"] == "rgd" and model.config["feature_norm"] == "l2" and metadata["input_size"] == "64"
     assert json.loads(metadata["split"]) == {"mode": "object", "folds": 2, "fold": 0, "seed": 0}
     out = tmp_path / "eval"
     metrics = script("training/evaluate_resnet_grasp.py").main(
