@@ -82,7 +82,8 @@ def parse_args(argv=None):
     p.add_argument("--stage1-epochs", type=nonnegative_int, default=None, help="default 30 uni, 50 multi")
     p.add_argument("--stage1-lr", type=positive_float, default=None, help="default 1e-3 uni, 6e-4 multi")
     p.add_argument("--output-bias", choices=OUTPUT_BIASES, default=None,
-                   help="start of the head's output bias: the mean training grasp or zero (default mean uni, zero multi)")
+                   help="start of the head's output bias: the mean training grasp or zero "
+                        "(default mean uni, zero multi)")
     p.add_argument("--decay", type=float, default=1e-6, help="time-based learning-rate decay of stage 1")
     p.add_argument("--momentum", type=float, default=0.9)
     p.add_argument("--batch-size", type=positive_int, default=32, help="stage-1 batch")
