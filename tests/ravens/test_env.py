@@ -20,13 +20,6 @@ def test_task_passes_gymnasium_check_env(task):
     env.close()
 
 
-@pytest.fixture(scope="module")
-def insertion():
-    env = gymnasium.make(env_id("block-insertion"))
-    yield env
-    env.close()
-
-
 def test_heightmap_shows_the_block_where_it_is(insertion):
     obs, info = insertion.reset(seed=3)
     assert obs["color"].shape == (320, 160, 3) and obs["color"].dtype == np.uint8

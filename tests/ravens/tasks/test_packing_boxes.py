@@ -3,11 +3,9 @@ hand-placed boxes, and the done rule at the last box (real Drake cell, rendered 
 
 import itertools
 
-import gymnasium
 import numpy as np
 import pytest
 
-from drake_manip.ravens import env_id
 from drake_manip.ravens.env import box_points, planar, yaw_of
 from drake_manip.ravens.tasks.packing_boxes import GAP, MIN_SIDE, layouts, split_footprint
 
@@ -26,13 +24,6 @@ def test_split_cuts_only_sides_over_twice_the_smallest_and_keeps_gaps():
             assert np.all(np.abs(c) + size[:2] / 2 <= inner / 2 - GAP + 1e-9)  # 1 cm in from the walls
         areas = [size[0] * size[1] for _, size in boxes]
         assert areas == sorted(areas, reverse=True)
-
-
-@pytest.fixture(scope="module")
-def packing():
-    env = gymnasium.make(env_id("packing-boxes"))
-    yield env
-    env.close()
 
 
 def test_reward_is_the_fraction_of_box_points_over_the_container(packing):

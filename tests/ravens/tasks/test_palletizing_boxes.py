@@ -10,13 +10,6 @@ from drake_manip.ravens.env import planar, yaw_of
 from drake_manip.ravens.tasks.palletizing_boxes import BOX_SIZE, GRID, PALLET_SIZE
 
 
-@pytest.fixture(scope="module")
-def pallet_env():
-    env = gymnasium.make(env_id("palletizing-boxes"), layers=2)
-    yield env
-    env.close()
-
-
 def _in_play(env):
     return [i for i in range(env.n_boxes) if env.in_play(i)]
 
