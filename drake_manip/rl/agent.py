@@ -167,7 +167,7 @@ class Agent:
             theta = _draw_angle(primitive, rng)
             q = _q_at(outputs[primitive], primitive, row, col, theta)
         else:
-            primitive, row, col, theta, q = best_action(outputs, mask)
+            primitive, row, col, theta, q = best_action(outputs, allowed)
             if angle_rate > 0 and rng.random() < angle_rate:
                 theta, angle_explored = _draw_angle(primitive, rng), True
                 q = _q_at(outputs[primitive], primitive, row, col, theta)
