@@ -59,9 +59,10 @@ def pick_attempts(attempts: int, seed: int) -> dict:
             "real_time_factor": float(np.sum(sims) / np.sum(walls))}
 
 
-def rl_steps(steps: int) -> dict:
+def rl_steps(steps: int, iterations: int) -> dict:
     """ClutterRemoval (10 toy blocks): greedy env steps of an untrained RoManNet among the candidates,
-    then training iterations (act, step, learn)."""
+    then `Trainer.run` for `iterations` training iterations (act, step, learn) from a new trainer,
+    the first episode's drop and the final checkpoint included, each tree as it trains by default."""
     import tempfile
 
     import torch
@@ -89,11 +90,13 @@ def rl_steps(steps: int) -> dict:
                 sims.append(context.get_time() - s0)
                 if terminated or truncated:
                     obs, info = env.reset(seed=1)
-            trainer.step()  # starts its own episode: drop and settle, untimed
+        finally:
+            trainer.close()
+        trainer = Trainer(TrainConfig(), os.path.join(out, "run"), command="benchmarks/sim_core.py")
+        try:
             t0 = time.perf_counter()
-            for _ in range(steps):
-                trainer.step()
-            iteration = (time.perf_counter() - t0) / steps
+            trainer.run(iterations, checkpoint_every=iterations, progress=False)
+            iteration = (time.perf_counter() - t0) / iterations
         finally:
             trainer.close()
     return {"steps": steps, "wall_s": float(np.median(walls)), "cpu_s": float(np.median(cpus)),

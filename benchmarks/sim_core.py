@@ -1,6 +1,6 @@
 """Simulation-core benchmark: this checkout against a baseline commit, side by side in one run.
 
-    python benchmarks/sim_core.py [--baseline e6820e8] [--rounds 2] [--attempts 6] [--steps 4]
+    python benchmarks/sim_core.py [--baseline e6820e8] [--rounds 2] [--attempts 6] [--steps 6] [--iterations 16]
 
 Each measure runs in a fresh subprocess whose `drake_manip` is the tree measured: this checkout, or
 a git worktree of the baseline commit (made under out/bench_worktrees/ on first use). Every round
@@ -11,7 +11,9 @@ table gives each tree's median over the rounds and the speed-up (baseline time /
   also the process's CPU seconds per attempt (and per RL step), which other jobs on the machine
   disturb less than wall time;
 - RL env step: greedy steps of an untrained RoManNet in ClutterRemoval (10 toy blocks), and
-  training iterations per hour (act, step, learn);
+  training iterations per hour of `Trainer.run` over --iterations from a new trainer (its first
+  episode's drop and final checkpoint included), as each tree trains by default: since 2026-12-24
+  ours learns from a step while it acts the next (`Trainer(overlap=True)`), the baseline in turn;
 - 30 settled toy blocks, arm still: real-time factor over --sim-seconds;
 - the empty cell: real-time factor of the arm's pick-and-home motion with no objects, what an
   attempt would cost if nothing but the arm were simulated.
@@ -58,23 +60,34 @@ def probe(tree: Path, measure: str, *args) -> dict:
     return json.loads(done.stdout.strip().splitlines()[-1])
 
 
+#: The measures by name, and what --measures calls them.
+MEASURE_NAMES = {"pick attempt": "pick", "RL env step": "rl", "30 settled blocks": "settled",
+                 "empty cell, arm moving": "empty"}
+
+
 def main(argv=None) -> Path:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--baseline", default=DEFAULT_BASELINE, help=f"commit to compare with (default {DEFAULT_BASELINE})")
     p.add_argument("--rounds", type=int, default=2, help="baseline-then-ours rounds (default 2)")
     p.add_argument("--attempts", type=int, default=6, help="pick attempts per round (default 6)")
-    p.add_argument("--steps", type=int, default=4, help="RL env steps and training iterations per round")
+    p.add_argument("--steps", type=int, default=6, help="greedy RL env steps per round")
+    p.add_argument("--iterations", type=int, default=16,
+                   help="training iterations per round (Trainer.run from a new trainer, its first drop included)")
     p.add_argument("--sim-seconds", type=float, default=5.0, help="simulated seconds of the settled scene")
     p.add_argument("--seed", type=int, default=0, help="clutter scene of the pick attempts")
+    p.add_argument("--measures", nargs="+", choices=list(MEASURE_NAMES.values()),
+                   default=list(MEASURE_NAMES.values()),
+                   help="which measures to run (default: all); a subset writes sim_core_<names>.json")
     p.add_argument("--out", type=Path, default=Path(__file__).resolve().parent / "results")
     args = p.parse_args(argv)
-    if args.rounds < 1 or args.attempts < 1 or args.steps < 1 or not args.sim_seconds > 0:
-        p.error("--rounds, --attempts, --steps and --sim-seconds must be positive")
+    if min(args.rounds, args.attempts, args.steps, args.iterations) < 1 or not args.sim_seconds > 0:
+        p.error("--rounds, --attempts, --steps, --iterations and --sim-seconds must be positive")
     trees = {"baseline": worktree(args.baseline), "ours": ROOT}
     measures = {"pick attempt": ("pick_attempts", args.attempts, args.seed),
-                "RL env step": ("rl_steps", args.steps),
+                "RL env step": ("rl_steps", args.steps, args.iterations),
                 "30 settled blocks": ("settled", 30, args.sim_seconds),
                 "empty cell, arm moving": ("empty_cycle", 2)}
+    measures = {name: call for name, call in measures.items() if MEASURE_NAMES[name] in args.measures}
     results = {(m, t): [] for m in measures for t in trees}
     for r in range(args.rounds):
         for m, call in measures.items():
@@ -100,7 +113,8 @@ def main(argv=None) -> Path:
         rows.append(row)
     notes = {"baseline": args.baseline, "rounds": args.rounds, "load_average_1min": os.getloadavg()[0],
              "raw": {f"{m} | {t}": v for (m, t), v in results.items()}}
-    return write_report("sim_core", rows, args.out, notes)
+    name = "sim_core" if len(measures) == len(MEASURE_NAMES) else "_".join(["sim_core", *args.measures])
+    return write_report(name, rows, args.out, notes)
 
 
 if __name__ == "__main__":

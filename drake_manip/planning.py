@@ -2,7 +2,11 @@
 
 A `MotionPlanner` owns a plant of the cell without its loose objects (fixtures, arm, end
 effector), solves Drake `InverseKinematics` for top-down tool poses with yaw θ, and turns
-keyframes into smooth joint trajectories within the arm's velocity limits. Straight-line
+keyframes into joint trajectories: rest-to-rest cubics within the arm's velocity limits for free
+moves and (at half speed) carries, or with `end_effector.time_optimal_carry` the time-optimal move
+within the velocity limits and a low acceleration for a carry (a trapezoid in path speed, what
+Toppra gives on a straight path with box limits), and rest-to-rest splines through Cartesian IK
+chains. Straight-line
 Cartesian segments (approach, push, retreat) are IK chains at short spacing, each seeded by the
 previous solution. Primitive geometry follows the dissertation's chapter 6 (push 10 cm along θ; pick 3 cm below).
 """
@@ -35,6 +39,10 @@ FINGERTIP_BELOW_TCP = 0.01
 CARTESIAN_SPEED = 0.4
 SPEED_FRACTION = 0.9
 CARRY_SPEED_FRACTION = 0.5  # of the free-move speed while holding: a quarter of the acceleration
+# rad/s², every joint's limit on a time-optimal carry: the peak of the half-speed cubic on a 1.3 rad
+# carry, at which held objects no longer slipped out of the grasping cell's gripper on the way.
+CARRY_ACCELERATION = 4.0
+MIN_MOVE_S = 0.3            # s: no joint move is shorter
 MID_HEIGHT_MARGIN = 0.01    # pick_to_mid_height: fingertips this far below half the surface height
 FINGER_ROOT_CLEARANCE = 0.015  # ... but the surface never closer than this to the palm
 RELEASE_CLEARANCE = 0.01    # easing off (release_time > 0) ends with the set point this far wider than held
@@ -226,9 +234,42 @@ class MotionPlanner:
     # ---- timing -----------------------------------------------------------------------------
     def joint_move(self, q_from: np.ndarray, q_to: np.ndarray, speed: float = 1.0) -> PiecewisePolynomial:
         """A rest-to-rest cubic in joint space whose peak speed (1.5× mean) is `speed` times the
-        limits."""
-        duration = max(0.3, 1.5 * float(np.max(np.abs(q_to - q_from) / (speed * self._vmax))))
+        limits.
+
+        Free moves keep the cubic: the time-optimal move at the cubic's own peak acceleration
+        (16 rad/s² on a 1.3 rad move) is 8 % shorter, but in the RL cell it made each step of
+        those moves costlier and an env step slower overall (0.80 s against 0.43 s median)."""
+        duration = max(MIN_MOVE_S, 1.5 * float(np.max(np.abs(q_to - q_from) / (speed * self._vmax))))
         return _rest_to_rest([0.0, duration / self.speed_scale], [q_from, q_to])
+
+    def carry_move(self, q_from: np.ndarray, q_to: np.ndarray) -> PiecewisePolynomial:
+        """The time-optimal rest-to-rest straight move q_from → q_to within the velocity limits
+        and CARRY_ACCELERATION on every joint: constant acceleration, a cruise at the limit speed
+        where it is reached, constant deceleration. At the same peak acceleration it is 18 %
+        shorter than a cubic, whose acceleration peaks only at its ends. It lasts at least
+        MIN_MOVE_S and is slowed by `speed_scale`."""
+        q_from, q_to = np.asarray(q_from, float), np.asarray(q_to, float)
+        dq = q_to - q_from
+        span = np.abs(dq)
+        moving = span > 1e-12
+        if not moving.any():
+            return _rest_to_rest([0.0, MIN_MOVE_S / self.speed_scale], [q_from, q_to])
+        # Along q(s) = q_from + s·dq, s in [0, 1]: the path speed and acceleration the joints allow.
+        sdot_max = float(np.min(self._vmax[moving] / span[moving]))
+        sddot = float(np.min(CARRY_ACCELERATION / span[moving]))
+        t_acc = sdot_max / sddot
+        if sdot_max * t_acc >= 1.0:  # the limit speed is never reached: accelerate half way
+            t_acc = float(np.sqrt(1.0 / sddot))
+            breaks, s, sdot = [0.0, t_acc, 2 * t_acc], [0.0, 0.5, 1.0], [0.0, sddot * t_acc, 0.0]
+        else:
+            end = 1.0 / sdot_max + t_acc
+            ramp = 0.5 * sddot * t_acc**2
+            breaks, s, sdot = [0.0, t_acc, end - t_acc, end], [0.0, ramp, 1.0 - ramp, 1.0], [0.0, sdot_max, sdot_max, 0.0]
+        stretch = max(1.0, MIN_MOVE_S / breaks[-1]) / self.speed_scale
+        Q = q_from[:, None] + dq[:, None] * np.array(s)[None, :]
+        Qdot = dq[:, None] * np.array(sdot)[None, :] / stretch
+        # A cubic Hermite segment through the ends' positions and velocities is the quadratic itself.
+        return PiecewisePolynomial.CubicHermite(np.array(breaks) * stretch, Q, Qdot)
 
     def cartesian_path(self, qs: list[np.ndarray], length: float) -> PiecewisePolynomial:
         """Timed path through an IK chain at about CARTESIAN_SPEED along the line."""
@@ -330,6 +371,7 @@ class MotionPlanner:
                 Phase(down, 1.0, "descend until sealed", until="sealed", then=lift_from)]
 
     def _plan_place(self, p, theta, q_now):
+        ee = self.scenario.end_effector
         release = 0.0 if self._suction else self._open
         hold = 1.0 if self._suction else 0.0
         target = np.array([p[0], p[1], self._tcp_z(p[2] + PLACE_FINGERTIP_HEIGHT)])
@@ -338,17 +380,19 @@ class MotionPlanner:
         qs_down, down = self._chain(q_above, above, target, "place approach")
         _, up = self._chain(qs_down[-1], target, above, "place retreat")
         ease_off = []
-        ee = self.scenario.end_effector
         if not self._suction and ee.release_time > 0:
             # From the set point whose PD force equals the grip force limit (where the squeeze
             # starts to lessen) to just wider than the held object: the squeeze fades out.
             squeezed = -2.0 * ee.max_force / FINGER_GAINS[0]
             ease_off = [Phase(self.hold(qs_down[-1], ee.release_time), None, "ease off",
                               ee_ramp=(squeezed, RELEASE_CLEARANCE))]
-        return [Phase(self.joint_move(q_now, q_above, CARRY_SPEED_FRACTION), hold, "move above"),
+        carry = (self.carry_move(q_now, q_above) if ee.time_optimal_carry
+                 else self.joint_move(q_now, q_above, CARRY_SPEED_FRACTION))
+        return [Phase(carry, hold, "move above"),
                 Phase(down, hold, "descend"),
                 *ease_off,
-                Phase(self.hold(qs_down[-1], 0.4), release, "release"),
+                Phase(self.hold(qs_down[-1], 0.4), release, "release",
+                      until="still" if not self._suction and ee.release_until_still else None),
                 Phase(up, release, "retreat")]
 
 

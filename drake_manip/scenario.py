@@ -82,6 +82,13 @@ class EndEffectorConfig:
     # least `planner.STILL_AFTER` into it) rather than after its full 0.4 s: the fingers stop
     # 0.1-0.2 s in, and the rest is simulated standing still.
     close_until_still: bool = False
+    # A place's release likewise ends once the opening fingers stop (at least STILL_AFTER in).
+    release_until_still: bool = False
+    # A place's carry is the time-optimal move within the velocity limits and
+    # `planning.CARRY_ACCELERATION` (18 % shorter than the half-speed cubic at the same peak
+    # acceleration). The RL cell has neither this nor `release_until_still`: with both, 30 stacking
+    # runs to height 4 knocked 5 cubes off (none without) and fell from 92.2 to 88.1 % efficiency.
+    time_optimal_carry: bool = False
     cup_radius: float = 0.015
     cup_length: float = 0.10
     max_load: float = 15.0

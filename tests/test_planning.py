@@ -4,9 +4,10 @@ import numpy as np
 import pytest
 
 from drake_manip import planning
-from drake_manip.planning import (CARRY_SPEED_FRACTION, FINGER_ROOT_CLEARANCE, FINGERTIP_BELOW_TCP,
-                                  MID_HEIGHT_MARGIN, RELEASE_CLEARANCE, TABLE_CLEARANCE, MotionPlanner,
-                                  PlanningError, PrimitiveRequest, pick_tcp_height)
+from drake_manip.planning import (CARRY_ACCELERATION, CARRY_SPEED_FRACTION, FINGER_ROOT_CLEARANCE, FINGERTIP_BELOW_TCP,
+                                  MID_HEIGHT_MARGIN, MIN_MOVE_S, RELEASE_CLEARANCE, SPEED_FRACTION,
+                                  TABLE_CLEARANCE, MotionPlanner, PlanningError, PrimitiveRequest,
+                                  pick_tcp_height)
 from drake_manip.scenario import EndEffectorConfig, load_scenario
 from drake_manip.systems.gripper import FINGER_GAINS
 
@@ -40,15 +41,40 @@ def test_the_grasping_cells_pick_to_mid_height_and_the_rl_cell_keeps_the_fixed_d
     assert not load_scenario("rl_cell").end_effector.pick_to_mid_height
 
 
-def test_carrying_moves_take_longer_so_their_acceleration_is_lower():
+def test_a_carry_is_time_optimal_within_the_velocity_limits_and_the_carry_acceleration():
     planner = MotionPlanner(load_scenario("grasping_cell"))
     q0 = planner.home_q
     q1 = q0 + np.array([1.2, -0.3, 0.4, 0.0, 0.2, 0.5])
-    free, carry = planner.joint_move(q0, q1), planner.joint_move(q0, q1, CARRY_SPEED_FRACTION)
-    assert carry.end_time() == pytest.approx(free.end_time() / CARRY_SPEED_FRACTION)
-    peak = lambda traj: max(np.abs(traj.EvalDerivative(t, 2)).max() for t in np.linspace(0, traj.end_time(), 50))
-    assert peak(carry) == pytest.approx(peak(free) * CARRY_SPEED_FRACTION**2, rel=1e-6)
+    carry = planner.carry_move(q0, q1)
+    times = np.linspace(0, carry.end_time(), 400)
+    vmax = np.asarray(planner.arm.velocity_limits) * SPEED_FRACTION
+    np.testing.assert_allclose(carry.value(0).ravel(), q0)
     np.testing.assert_allclose(carry.value(carry.end_time()).ravel(), q1)
+    for t in (0.0, carry.end_time()):
+        np.testing.assert_allclose(carry.EvalDerivative(t, 1).ravel(), 0.0, atol=1e-9)
+    assert max(np.max(np.abs(carry.EvalDerivative(t, 1)).ravel() / vmax) for t in times) <= 1 + 1e-9
+    # The leading joint accelerates at the limit half way and decelerates the rest: a triangle.
+    assert max(np.abs(carry.EvalDerivative(t, 2)).max() for t in times) == pytest.approx(CARRY_ACCELERATION)
+    assert carry.end_time() == pytest.approx(2 * np.sqrt(1.2 / CARRY_ACCELERATION))
+    # A long carry cruises at the limit speed.
+    far = planner.carry_move(q0, q0 + np.array([3.0, 0, 0, 0, 0, 0]))
+    cruise = vmax[0]
+    assert far.end_time() == pytest.approx(3.0 / cruise + cruise / CARRY_ACCELERATION)
+    # Shorter than a free move's cubic slowed to the same peak acceleration (6·Δq/T² = a).
+    assert carry.end_time() < np.sqrt(6 * 1.2 / CARRY_ACCELERATION)
+
+
+def test_a_short_carry_lasts_the_minimum_and_a_slowed_planner_stretches_it():
+    planner = MotionPlanner(load_scenario("grasping_cell"))
+    q0 = planner.home_q
+    assert planner.carry_move(q0, q0 + 0.01).end_time() == pytest.approx(MIN_MOVE_S)
+    assert planner.carry_move(q0, q0).end_time() == pytest.approx(MIN_MOVE_S)
+    q1 = q0 + np.array([1.2, -0.3, 0.4, 0.0, 0.2, 0.5])
+    nominal = planner.carry_move(q0, q1)
+    planner.speed_scale = 0.5
+    slow = planner.carry_move(q0, q1)
+    assert slow.end_time() == pytest.approx(2 * nominal.end_time())
+    np.testing.assert_allclose(slow.value(slow.end_time() / 2), nominal.value(nominal.end_time() / 2), atol=1e-12)
 
 
 def test_an_rl_cell_place_eases_the_grip_off_before_opening_and_a_grasping_cell_opens_at_once():
@@ -65,6 +91,22 @@ def test_an_rl_cell_place_eases_the_grip_off_before_opening_and_a_grasping_cell_
     assert ease.ee_ramp == pytest.approx((-2 * rl.max_force / FINGER_GAINS[0], RELEASE_CLEARANCE))
     assert list(phases).index("ease off") == list(phases).index("release") - 1
     assert "ease off" not in place_phases("grasping_cell")
+    # The grasping cell retreats once the fingers have opened; the others hold the full release.
+    assert place_phases("grasping_cell")["release"].until == "still"
+    assert place_phases("rl_cell")["release"].until is None and place_phases("baxter_bench")["release"].until is None
+
+
+def test_only_the_grasping_cell_carries_time_optimally():
+    def carry(preset):
+        planner = MotionPlanner(load_scenario(preset))
+        trajectory = planner.plan(PrimitiveRequest("place", (0.5, 0.0, 0.05), 0.0), planner.home_q).phases[0].trajectory
+        return planner, trajectory, trajectory.value(trajectory.end_time()).ravel()
+
+    planner, trajectory, q_above = carry("grasping_cell")
+    assert trajectory.end_time() == pytest.approx(planner.carry_move(planner.home_q, q_above).end_time())
+    assert trajectory.end_time() < planner.joint_move(planner.home_q, q_above, CARRY_SPEED_FRACTION).end_time()
+    planner, trajectory, q_above = carry("rl_cell")
+    assert trajectory.end_time() == pytest.approx(planner.joint_move(planner.home_q, q_above, CARRY_SPEED_FRACTION).end_time())
 
 
 def test_a_line_step_reseeds_when_snopt_leaves_for_another_branch(monkeypatch):

@@ -86,6 +86,31 @@ def test_place_on_another_cube_raises_the_stack_by_one(rl_two_cubes):
     assert offset < 0.004, f"placed cube {1000 * offset:.1f} mm off the one below"
 
 
+def test_a_release_until_still_retreats_once_the_fingers_have_opened_and_stacks_the_same(rl_two_cubes):
+    """The same stacking place with the full 0.4 s release and with one that ends once the fingers
+    stop opening (the grasping cell's `release_until_still`): the early one is shorter, and both
+    leave the cube on the stack, on centre."""
+    station, simulator = rl_two_cubes
+    ee = station.scenario.end_effector
+    table = station.scenario.workspace.table_height
+    durations = {}
+    for until_still in (True, False):
+        ee.release_until_still = until_still
+        try:
+            _place(station, simulator, 0, [0.5, 0.05])
+            _place(station, simulator, 1, [0.45, -0.12])
+            run_primitive(station, simulator, "home")
+            assert run_primitive(station, simulator, "pick", [0.5, 0.05, CUBE], 0.0).result.grasped
+            result = run_primitive(station, simulator, "place", [0.45, -0.12, CUBE], 0.0).result
+        finally:
+            ee.release_until_still = False
+        assert result.status == "done", result.message
+        assert stack_height([_p(station, simulator, i) for i in range(2)], CUBE, table) == 2
+        assert np.linalg.norm(_p(station, simulator, 0)[:2] - _p(station, simulator, 1)[:2]) < 0.004
+        durations[until_still] = result.sim_end - result.sim_start
+    assert durations[False] - durations[True] > 0.1
+
+
 @pytest.mark.parametrize("coupled", [True, False])
 def test_coupled_fingers_centre_an_off_centre_cube_and_set_it_down_where_aimed(coupled):
     """A pick 8 mm off a cube's centre along the jaw: coupled fingers push the cube to the tool

@@ -61,6 +61,9 @@ def parse_args(argv=None) -> argparse.Namespace:
                    help="keep a copy of the weights every this many iterations, romannet_itNNNNNN.safetensors "
                         "(a multiple of --checkpoint-every; 0: none)")
     p.add_argument("--threads", type=positive_int, default=1, help="torch CPU threads")
+    p.add_argument("--overlap", action=argparse.BooleanOptionalAction, default=True,
+                   help="without --actors: act in a second thread while the learner learns from the step before, "
+                        "one update behind it (default); --no-overlap acts and learns in turn")
     p.add_argument("--device", default=None, help="torch device (default: cuda if present, else cpu)")
     p.add_argument("--no-progress", action="store_true", help="no progress bar or per-iteration lines")
     p.add_argument("--actors", type=positive_int, default=None,
@@ -118,7 +121,7 @@ def make_trainer(args: argparse.Namespace) -> Trainer:
     """A new trainer from the flags, or with --resume the stored run (flags given must agree);
     --resume with no checkpoint in --out starts the run, so one command serves both."""
     given = {name: getattr(args, name) for name in CONFIG_FIELDS if getattr(args, name) is not None}
-    kwargs = {"device": args.device, "threads": args.threads}
+    kwargs = {"device": args.device, "threads": args.threads, "overlap": args.overlap}
     has_checkpoint = (args.out / CHECKPOINT).exists()
     if args.resume and has_checkpoint:
         try:

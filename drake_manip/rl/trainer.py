@@ -9,6 +9,14 @@ as an :class:`Experience`; :meth:`Trainer.learn` does the rest. The trainer step
 or learns from actors in other processes (:mod:`drake_manip.rl.actors`), one iteration per
 experience received.
 
+With ``overlap`` (the default of :meth:`Trainer.run`), the learner learns from each step in a
+worker thread while its own actor acts the next one, so on two cores the env step and the SGD step
+run at the same time (measured: a learn step took 0.48 s beside an env step, as alone). The actor
+acts with copies of the weights and the explorer state taken after the update before, one update
+behind the learner's (as an Ape-X actor is), and draws from its own Generator, seeded by (run
+seed, OVERLAP_STREAM, iteration at start); nothing depends on timing, and checkpoints are written
+between the two. :meth:`Trainer.step` is always the sequential iteration.
+
 Checkpoints (every ``checkpoint_every`` iterations and at the end, all atomic) in ``out``:
 ``checkpoint.safetensors`` (config, iteration, episode counter, model and optimiser, explorer,
 numpy Generator and torch RNG states, per-iteration history, finished episodes, the name of the
@@ -26,10 +34,12 @@ dropped, its episode abandoned, the failure recorded (``sim_failures``).
 
 from __future__ import annotations
 
+import copy
 import csv
 import dataclasses as dc
 import math
 import os
+from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 from typing import Iterator, Mapping
 
@@ -52,6 +62,8 @@ CURVE_CSV = "learning_curve.csv"
 CURVE_PNG = "learning_curve.png"
 #: Simulation failures in a row (no completed iteration between them) that stop a run.
 MAX_SIM_FAILURES = 3
+#: Seed stream of the overlapped actor's Generator (scenes use 0 and 1, Ape-X actors 2).
+OVERLAP_STREAM = 3
 
 
 class Trainer:
@@ -68,7 +80,7 @@ class Trainer:
     HISTORY = ("primitive", "success", "reward", "loss", "td_loss", "exploration_rate", "explored", "completed_ideal")
 
     def __init__(self, config: TrainConfig, out: str | os.PathLike, *, device: str | None = None,
-                 threads: int = 1, command: str | None = None):
+                 threads: int = 1, command: str | None = None, overlap: bool = True):
         torch.set_num_threads(threads)
         torch.manual_seed(config.seed)
         self.config, self.out = config, Path(out)
@@ -85,6 +97,7 @@ class Trainer:
         self.history: dict[str, list] = {k: [] for k in self.HISTORY}
         self.episodes: list[EpisodeLog] = []  # finished episodes
         self.sim_failures: list[dict] = []  # dropped steps: iteration, episode index, Drake's message
+        self.overlap = overlap
         self._writer = None
 
     # ---- one iteration ------------------------------------------------------------------------
@@ -180,10 +193,12 @@ class Trainer:
         # purge_step drops events a killed run logged after its last checkpoint.
         self._writer = SummaryWriter(str(self.out / "tensorboard"), purge_step=self.iteration + 1 if self.iteration else None)
         bar = tqdm(total=iterations, initial=self.iteration, disable=not progress, desc="RoManNet", mininterval=5.0)
+        own = experience is None
+        results = (self._overlapped() if self.overlap and own
+                   else map(self.absorb, iter(self.act, None) if own else experience))
         try:
-            steps = iter(self.act, None) if experience is None else experience
             while self.iteration < iterations:
-                done = self.absorb(next(steps))
+                done = next(results)
                 if done is None:
                     failure = self.sim_failures[-1]
                     bar.write(f"simulation failed in episode {failure['episode']} (seed "
@@ -202,10 +217,37 @@ class Trainer:
                 if self.iteration % checkpoint_every == 0 or self.iteration == iterations:
                     self.save(keep=keep_every is not None and self.iteration % keep_every == 0)
         finally:
+            if hasattr(results, "close"):
+                results.close()
             bar.close()
             self._writer.close()
             self._writer = None
         return self.summary()
+
+    def _overlapped(self) -> Iterator[dict | None]:
+        """:meth:`absorb`'s results for this trainer's own steps, each learnt in a worker thread
+        while this thread acts the next one (module docstring); rendering and simulation stay in
+        the thread that built the env. The step acted when the run ends is dropped and its episode
+        abandoned."""
+        own = self.actor.agent, self.actor.explorer, self.actor.rng
+        self.actor.agent, self.actor.explorer = copy.deepcopy(self.agent), copy.deepcopy(self.explorer)
+        self.actor.rng = np.random.default_rng([self.config.seed, OVERLAP_STREAM, self.iteration])
+        pool = ThreadPoolExecutor(1, thread_name_prefix="learner")
+        try:
+            item = self.act()
+            while True:
+                learning = pool.submit(self.absorb, item)
+                try:
+                    item = self.act()  # with the weights from before `learning`
+                finally:
+                    done = learning.result()
+                self.actor.agent.model.load_state_dict(self.agent.model.state_dict())
+                self.actor.explorer.load_state_dict(self.explorer.state_dict())
+                yield done
+        finally:
+            pool.shutdown(wait=True)
+            self.actor.agent, self.actor.explorer, self.actor.rng = own
+            self.actor.abandon()
 
     def summary(self) -> dict:
         """Metrics so far: :func:`summarize` of the finished episodes, the action success and

@@ -11,6 +11,9 @@ end_effector:
   max_force: 60.0
   pick_to_mid_height: true  # fingers close below the widest part of round objects
   pad_modulus: 2.0e+6  # Pa: compliant finger pads
+  close_until_still: true  # a pick lifts once the fingers have stopped on the object
+  release_until_still: true  # ... and a place retreats once they have opened
+  time_optimal_carry: true  # carries at constant acceleration, within the velocity limits
 camera:
   width: 640
   height: 480

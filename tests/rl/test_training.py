@@ -5,6 +5,7 @@ import copy
 import dataclasses as dc
 import math
 import shutil
+import threading
 
 import numpy as np
 import pytest
@@ -206,6 +207,35 @@ def test_transitions_store_the_next_states_candidates_unless_the_run_bootstraps_
         assert trainer.replay.sample(1, np.random.default_rng(0)).next_candidates.all()
     finally:
         trainer.close()
+
+
+@pytest.mark.slow
+def test_an_overlapped_run_learns_in_a_worker_thread_acts_here_and_repeats_exactly(tmp_path):
+    """`Trainer.run` learns from each step in a worker thread while it acts the next one in the
+    thread that built the env (rendering needs it); two such runs end in the same state, and
+    one without overlap acts with the newest weights instead, so it runs another course."""
+    main = threading.get_ident()
+    ends = {}
+    for name, overlap in (("a", True), ("b", True), ("sequential", False)):
+        trainer = Trainer(TINY, tmp_path / name, command="pytest", overlap=overlap)
+        threads = {"act": set(), "absorb": set()}
+        for method in threads:
+            def recorded(*args, _inner=getattr(trainer, method), _seen=threads[method]):
+                _seen.add(threading.get_ident())
+                return _inner(*args)
+            setattr(trainer, method, recorded)
+        try:
+            trainer.run(5, checkpoint_every=5, progress=False)
+        finally:
+            trainer.close()
+        assert threads["act"] == {main}
+        assert (threads["absorb"] != {main}) == overlap
+        state = trainer.state_dict()
+        ends[name] = {k: state[k] for k in ("iteration", "agent", "history")}
+    _assert_same(ends["a"], ends["b"])
+    assert ends["a"]["iteration"] == ends["sequential"]["iteration"] == 5
+    overlapped, sequential = ends["a"]["agent"]["model"], ends["sequential"]["agent"]["model"]
+    assert any(not torch.equal(overlapped[k], sequential[k]) for k in overlapped)
 
 
 def test_a_run_with_angle_bins_learns_a_q_map_per_env_angle_bin_and_keeps_weights_along_the_way(tmp_path):

@@ -216,3 +216,13 @@ def test_resume_with_its_replay_file_missing_or_truncated_names_the_file(killed_
     replay.unlink()
     with pytest.raises(SystemExit, match=rf"{replay.name}: replay file not found"):
         train_cli.main(["--out", str(out), "--iterations", "99", "--resume", "--no-progress"])
+
+
+def test_training_overlaps_acting_and_learning_unless_told_not_to(script, tmp_path):
+    cli = script("training/train_romannet.py")
+    for flags, overlap in (([], True), (["--no-overlap"], False)):
+        trainer = cli.make_trainer(cli.parse_args(["--out", str(tmp_path / str(overlap)), "--iterations", "1", *flags, *TINY]))
+        try:
+            assert trainer.overlap is overlap
+        finally:
+            trainer.close()
