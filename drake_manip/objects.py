@@ -397,11 +397,13 @@ def object_color(index: int) -> tuple[float, float, float, float]:
 
 
 def hull_object(name: str, kind: str, hulls: list[np.ndarray], density: float, rgba, *,
-                margin: float) -> ObjectSpec:
+                margin: float, rigid: bool = False) -> ObjectSpec:
     """One object whose collision and visual geometry is the union of the convex hulls of the
     point sets `hulls` (overlap allowed, mass properties grid-integrated), with that hydroelastic
-    margin: the pieces of a user's mesh (`drake_manip.mesh_objects`)."""
-    return _spec(name, kind, [_Piece(p_SV=p) for p in hulls], density, rgba, overlapping=True, margin=margin)
+    margin: the pieces of a user's mesh (`drake_manip.mesh_objects`), a Ravens kit's shapes.
+    `rigid`: rigid-hydroelastic, for a fixture that is locked in place."""
+    return _spec(name, kind, [_Piece(p_SV=p) for p in hulls], density, rgba, overlapping=True, margin=margin,
+                 rigid=rigid)
 
 
 def toy_block(kind: str, name: str, rgba=None) -> ObjectSpec:

@@ -16,6 +16,7 @@ TASKS = {
     "stack-block-pyramid": "drake_manip.ravens.tasks.stack_block_pyramid:StackBlockPyramid",
     "towers-of-hanoi": "drake_manip.ravens.tasks.towers_of_hanoi:TowersOfHanoi",
     "palletizing-boxes": "drake_manip.ravens.tasks.palletizing_boxes:PalletizingBoxes",
+    "assembling-kits": "drake_manip.ravens.tasks.assembling_kits:AssemblingKits",
     "packing-boxes": "drake_manip.ravens.tasks.packing_boxes:PackingBoxes",
 }
 

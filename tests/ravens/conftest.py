@@ -22,3 +22,4 @@ def module_env(task: str, **kwargs):
 insertion = module_env("block-insertion")
 packing = module_env("packing-boxes")
 pallet_env = module_env("palletizing-boxes", layers=2)
+kits = module_env("assembling-kits")
