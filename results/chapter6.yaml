@@ -93,6 +93,12 @@ tables:
     dissertation_heading: dissertation (pick success, real robot)
     note: >
       PAC-RoManNet trained 2,000 iterations on the UR10 two-bin cell. Target: pick success >= 96 %.
+      Not reachable in today's cell: a policy that sees the ground truth (`python tools/suction_oracle.py
+      --episodes 3`, 10 household items, 2026-12-24) picked 29 of 62 times (47 %; boxes 6 of 17,
+      cylinders 14 of 35, spheres 9 of 10) and placed 19 of 29 (66 %); each episode finished its
+      first transfer and then ended on 10 failed picks in a row. A first PAC-RoManNet run on 30 items
+      (`train_romannet.py --task suction --network pac --num-objects 30 --seed 0`) was stopped at
+      iteration 800 at 25-31 % pick success per 100 iterations, no episode completed.
     rows:
       - label: PAC-RoManNet, training items
         files: []

@@ -13,7 +13,7 @@ from drake_manip.rl.trainer import CHECKPOINT
 
 ROOT = Path(__file__).resolve().parents[2]
 
-TOOLS = ("eval_report", "run_stats", "stacking_oracle")
+TOOLS = ("eval_report", "run_stats", "stacking_oracle", "suction_oracle")
 
 
 @pytest.mark.parametrize("tool", TOOLS)
@@ -59,3 +59,10 @@ def test_stacking_oracle_stacks_two_cubes(script, capsys):
     script("tools/stacking_oracle.py").main(["--episodes", "1", "--goal-height", "2"])
     out = capsys.readouterr().out
     assert "1/1 episodes completed (goal height 2)" in out
+
+
+def test_suction_oracle_moves_one_object_to_the_other_bin(script, capsys):
+    result = script("tools/suction_oracle.py").main(["--episodes", "1", "--num-objects", "1"])
+    out = capsys.readouterr().out
+    assert result["summary"]["pick"][0] >= 1 and result["summary"]["place"][0] >= 1, out
+    assert "(bins swapped)" in out
