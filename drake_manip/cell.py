@@ -17,6 +17,7 @@ from drake_manip.scenario import BinConfig, PlantSettings, Scenario
 from drake_manip.systems.gripper import FINGER_GAINS
 
 PALM_HEIGHT = 0.03
+TCP_ABOVE_EDGE = 0.01  # m: the spatula's tool frame above its blade's bottom edge (planning.FINGERTIP_BELOW_TCP)
 FINGER_JOINTS = ("left_finger_joint", "right_finger_joint")  # the parallel gripper's, in parallel_gripper.sdf
 
 
@@ -42,7 +43,7 @@ def add_cell_models(plant, scenario: Scenario):
 
 
 def add_end_effector(plant, parser, scenario: Scenario, arm: ArmModel):
-    """Weld the scenario's gripper or suction cup to the arm's tool flange (gravity off, so the
+    """Weld the scenario's gripper, suction cup or spatula to the arm's tool flange (gravity off, so the
     arm's controller does not carry its weight). Returns (instance, tool frame T)."""
     ee = scenario.end_effector
     if ee.type == "parallel_gripper":
@@ -66,6 +67,13 @@ def add_end_effector(plant, parser, scenario: Scenario, arm: ArmModel):
             tcp_z=PALM_HEIGHT + ee.finger_length - 0.01,
         )
         base, tool = "palm", "tcp"
+    elif ee.type == "spatula":
+        sdf = assets.render("spatula.sdf", shaft_radius=ee.cup_radius, shaft_length=ee.cup_length,
+                            shaft_half_length=ee.cup_length / 2, blade_width=ee.blade_width,
+                            blade_thickness=ee.blade_thickness, blade_height=ee.blade_height,
+                            blade_center_z=ee.cup_length + ee.blade_height / 2, tcp_above_edge=TCP_ABOVE_EDGE,
+                            tcp_z=ee.cup_length + ee.blade_height - TCP_ABOVE_EDGE)
+        base, tool = "spatula", "tcp"
     else:
         sdf = assets.render("suction_cup.sdf", cup_radius=ee.cup_radius, cup_length=ee.cup_length,
                             cup_half_length=ee.cup_length / 2)

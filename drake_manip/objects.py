@@ -322,8 +322,9 @@ def _proximity_xml(shape, margin: float, rigid: bool = False) -> str:
 
 def _model_sdf(name: str, link: str, shapes_B: list[tuple], M_BBo_B: SpatialInertia, rgba, *,
                margin: float = HYDROELASTIC_MARGIN_M, X_MB: RigidTransform = RigidTransform(),
-               extra_xml: str = "", rigid: bool = False) -> str:
-    """SDFormat text of one model with one link whose pieces serve as both collision and visual."""
+               extra_xml: str = "", rigid: bool = False, collision: bool = True) -> str:
+    """SDFormat text of one model with one link whose pieces serve as both collision and visual
+    (visual only without `collision`: a marker nothing touches)."""
     mass = M_BBo_B.get_mass()
     p_BScm = M_BBo_B.get_com()
     I = M_BBo_B.Shift(p_BScm).CalcRotationalInertia().CopyToFullMatrix3()
@@ -331,9 +332,9 @@ def _model_sdf(name: str, link: str, shapes_B: list[tuple], M_BBo_B: SpatialIner
     for k, (shape, X_BP) in enumerate(shapes_B):
         pose = _pose_xml(X_BP)
         elements.append(
-            f"<collision name='collision_{k}'>{pose}<geometry>{_geometry_xml(shape, True)}</geometry>"
-            f"{_proximity_xml(shape, margin, rigid)}</collision>"
-            f"<visual name='visual_{k}'>{pose}<geometry>{_geometry_xml(shape, False)}</geometry>"
+            (f"<collision name='collision_{k}'>{pose}<geometry>{_geometry_xml(shape, True)}</geometry>"
+             f"{_proximity_xml(shape, margin, rigid)}</collision>" if collision else "")
+            + f"<visual name='visual_{k}'>{pose}<geometry>{_geometry_xml(shape, False)}</geometry>"
             f"<material><diffuse>{_fmt(*rgba)}</diffuse></material></visual>"
         )
     body = "\n      ".join(elements)
@@ -356,14 +357,16 @@ def _model_sdf(name: str, link: str, shapes_B: list[tuple], M_BBo_B: SpatialIner
 
 
 def _spec(name: str, kind: str, pieces: list[_Piece], density: float, rgba, *,
-          overlapping: bool = False, margin: float | None = None, rigid: bool = False) -> ObjectSpec:
+          overlapping: bool = False, margin: float | None = None, rigid: bool = False,
+          collision: bool = True) -> ObjectSpec:
     """Centre the pieces on their bounding box (frame B), write hull meshes, compute the mass
     properties (exact for disjoint pieces, grid-integrated for overlapping hulls), emit SDFormat.
     Boxes become 8-vertex hulls: the same solid, but Drake meshes a compliant Box finely along
     its medial axis and a hull as one tetrahedron per face triangle, so a resting box gives 40-70 %
     of the contact quadrature points (see scenario.PlantSettings) and still rests.
     `margin` None gives HYDROELASTIC_MARGIN_M, or none for overlapping (adversarial) hulls (see
-    HYDROELASTIC_MARGIN_M). `rigid`: rigid-hydroelastic pieces (for fixtures that never move)."""
+    HYDROELASTIC_MARGIN_M). `rigid`: rigid-hydroelastic pieces (for fixtures that never move);
+    without `collision`, visual pieces only."""
     points = np.vstack([_piece_points(p) for p in pieces])
     p_SB = (points.min(axis=0) + points.max(axis=0)) / 2
     X_BS = RigidTransform(-p_SB)
@@ -382,7 +385,7 @@ def _spec(name: str, kind: str, pieces: list[_Piece], density: float, rgba, *,
     pad = 0.001  # makes half_height and radius conservative
     return ObjectSpec(
         name=name,
-        sdf=_model_sdf(name, BODY_NAME, shapes_B, M_BBo_B, rgba, margin=margin, rigid=rigid),
+        sdf=_model_sdf(name, BODY_NAME, shapes_B, M_BBo_B, rgba, margin=margin, rigid=rigid, collision=collision),
         mass=M_BBo_B.get_mass(),
         half_height=float(np.abs(p_BV[:, 2]).max()) + pad,
         radius=float(np.linalg.norm(p_BV[:, :2], axis=1).max()) + pad,
@@ -413,12 +416,13 @@ def toy_block(kind: str, name: str, rgba=None) -> ObjectSpec:
 
 
 def box_object(name: str, kind: str, boxes, rgba, density: float = DENSITY_KG_M3["cubes"], *,
-               rigid: bool = False) -> ObjectSpec:
+               rigid: bool = False, collision: bool = True) -> ObjectSpec:
     """One object made of boxes, each (size xyz, centre p_SP) in the object's frame S (boxes
     side by side, not overlapping): a block, an L-shaped block, a kit's fixture walls, a zone.
-    `rigid`: rigid-hydroelastic, for a fixture that is locked in place (cheaper contact)."""
+    `rigid`: rigid-hydroelastic, for a fixture that is locked in place (cheaper contact); without
+    `collision`, seen but never touched (a goal zone drawn on the table)."""
     pieces = [_Piece(shape=Box(*size), X_SP=RigidTransform(np.asarray(p_SP, float))) for size, p_SP in boxes]
-    return _spec(name, kind, pieces, density, rgba, rigid=rigid)
+    return _spec(name, kind, pieces, density, rgba, rigid=rigid, collision=collision)
 
 
 def make_objects(object_set: str, count: int, rng: np.random.Generator, *,

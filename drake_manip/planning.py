@@ -8,7 +8,8 @@ within the velocity limits and a low acceleration for a carry (a trapezoid in pa
 Toppra gives on a straight path with box limits), and rest-to-rest splines through Cartesian IK
 chains. Straight-line
 Cartesian segments (approach, push, retreat) are IK chains at short spacing, each seeded by the
-previous solution. Primitive geometry follows the dissertation's chapter 6 (push 10 cm along θ; pick 3 cm below).
+previous solution. Primitive geometry follows the dissertation's chapter 6 (push 10 cm along θ, or
+`PrimitiveRequest.push_length`; pick 3 cm below).
 """
 
 from __future__ import annotations
@@ -29,6 +30,7 @@ from drake_manip.systems.gripper import FINGER_GAINS
 
 PRIMITIVES = ("push", "pick", "place", "home")
 PUSH_LENGTH = 0.10
+PUSH_ABOVE = 0.01            # m: a push's fingertips (or blade edge) this far above the given surface
 PRE_HEIGHT = 0.15
 LINE_STEP = 0.025
 LINE_MAX_JUMP = 0.5          # rad, the most any joint may move between two IK points of a line
@@ -60,7 +62,8 @@ class PrimitiveRequest:
     `id` tells the planner system a new request from a repeated one. `symmetric`: the tool may
     take yaw θ + π instead where that is nearer (a gripper, or a suction cup whose held object's
     turn does not matter); False holds θ exactly, so a suction place turns the object by the
-    change of θ from its pick.
+    change of θ from its pick. `push_length`: how far a push goes along θ (m; the dissertation's
+    10 cm by default, Ravens' push from a start to an end point gives its own).
     """
 
     primitive: str
@@ -68,6 +71,7 @@ class PrimitiveRequest:
     theta: float = 0.0
     id: int = 0
     symmetric: bool = True
+    push_length: float = PUSH_LENGTH
 
 
 @dc.dataclass
@@ -158,6 +162,7 @@ class MotionPlanner:
         seed = scenario.arm.keyframe_seed
         self._first_seed = None if seed is None else np.array(seed, dtype=float)
         self._symmetric = True  # the request's, while `plan` builds its phases
+        self._push_length = PUSH_LENGTH  # likewise
         self.speed_scale = 1.0  # every timed path's speed is scaled by this (recovery's safe retry slows it)
 
     # ---- kinematics -------------------------------------------------------------------------
@@ -290,10 +295,13 @@ class MotionPlanner:
         p = np.asarray(request.p_W, dtype=float)
         if p.shape != (3,) or not np.all(np.isfinite(p)) or not np.isfinite(request.theta):
             raise PlanningError(f"request position/yaw must be finite, got {request.p_W}, {request.theta}")
+        if not (np.isfinite(request.push_length) and request.push_length > 0):
+            raise PlanningError(f"push_length must be a positive length in m, got {request.push_length}")
         solves0, time0 = self.ik_solves, self.ik_time
         builder = getattr(self, f"_plan_{request.primitive}")
         q_now = np.asarray(q_now, dtype=float)
         self._symmetric = request.symmetric
+        self._push_length = request.push_length
         # Keyframes are solved from the current configuration (or the scenario's keyframe seed)
         # first, then from the arm's own home over the workspace: from the parked pose IK can
         # land on a wrist branch whose straight approach or lift lines are not reachable.
@@ -330,10 +338,10 @@ class MotionPlanner:
 
     def _plan_push(self, p, theta, q_now):
         direction = np.array([np.cos(theta), np.sin(theta), 0.0])
-        start = np.array([p[0], p[1], self._tcp_z(p[2] + 0.01)])
-        end = start + PUSH_LENGTH * direction
+        start = np.array([p[0], p[1], self._tcp_z(p[2] + PUSH_ABOVE)])
+        end = start + self._push_length * direction
         above = start + [0, 0, PRE_HEIGHT]
-        # Fingers across the push direction so the closed fingers sweep a wide front.
+        # Fingers (or a spatula's blade) across the push direction so they sweep a wide front.
         q_above = self._reach(above, theta + np.pi / 2, q_now, "push pre-pose")
         qs_down, down = self._chain(q_above, above, start, "push approach")
         qs_push, push = self._chain(qs_down[-1], start, end, "push stroke")

@@ -17,7 +17,7 @@ from pathlib import Path
 import yaml
 
 ARMS = ("ur5e", "ur10", "baxter")
-END_EFFECTORS = ("parallel_gripper", "suction")
+END_EFFECTORS = ("parallel_gripper", "suction", "spatula")
 DEPTH_NOISE_MODELS = ("none", "d415")
 CONTACT_APPROXIMATIONS = ("lagged", "sap", "similar", "tamsi")
 CONTACT_MODELS = ("point", "hydroelastic_with_fallback")
@@ -49,8 +49,8 @@ class ArmConfig:
 
 @dc.dataclass
 class EndEffectorConfig:
-    """A parallel gripper (stroke, finger size, force limit, how deep a pick goes) or a suction
-    cup (cup size, load)."""
+    """A parallel gripper (stroke, finger size, force limit, how deep a pick goes), a suction
+    cup (cup size, load) or a spatula (a flat blade on the cup's tube, for pushes only)."""
 
     type: str = "parallel_gripper"
     stroke: float = 0.110
@@ -93,6 +93,11 @@ class EndEffectorConfig:
     cup_length: float = 0.10
     max_load: float = 15.0
     seal_angle_deg: float = 25.0
+    # The spatula's blade: across the tool's y axis (the push front), thin along x, its bottom edge
+    # FINGERTIP_BELOW_TCP under the tool frame, on a shaft of cup_radius x cup_length.
+    blade_width: float = 0.10
+    blade_thickness: float = 0.005
+    blade_height: float = 0.04
 
 
 @dc.dataclass
@@ -397,7 +402,7 @@ def validate(s: Scenario, source: str = "<scenario>") -> None:
     ee = s.end_effector
     _require(ee.type in END_EFFECTORS, source, "end_effector.type", f"one of {END_EFFECTORS}", ee.type)
     for name in ("stroke", "finger_length", "finger_width", "finger_thickness", "max_force", "pick_depth",
-                 "cup_radius", "cup_length", "max_load"):
+                 "cup_radius", "cup_length", "max_load", "blade_width", "blade_thickness", "blade_height"):
         value = getattr(ee, name)
         _require(value > 0, source, f"end_effector.{name}", "a positive number", value)
     _require(ee.pick_depth < ee.finger_length, source, "end_effector.pick_depth",

@@ -36,12 +36,12 @@ from pydrake.multibody.math import SpatialVelocity
 from pydrake.multibody.plant import AddMultibodyPlant, MultibodyPlant
 from pydrake.systems.analysis import Simulator
 from pydrake.systems.framework import Diagram, DiagramBuilder
-from pydrake.systems.primitives import ConstantValueSource
+from pydrake.systems.primitives import ConstantValueSource, MatrixGain
 from pydrake.systems.sensors import CameraInfo, RgbdSensor
 
 from drake_manip import objects
 from drake_manip.camera import Intrinsics, Workspace
-from drake_manip.cell import FINGER_JOINTS, PALM_HEIGHT, add_cell_models, plant_config
+from drake_manip.cell import FINGER_JOINTS, PALM_HEIGHT, TCP_ABOVE_EDGE, add_cell_models, plant_config
 from drake_manip.mesh_objects import MeshFolder
 from drake_manip.planning import MotionPlanner, PrimitiveRequest
 from drake_manip.robots import ArmModel, offline_parser
@@ -73,8 +73,8 @@ class Station:
     plant: MultibodyPlant
     scene_graph: SceneGraph
     arm: ArmModel
-    end_effector: object  # ModelInstanceIndex of the gripper or suction cup
-    tool_frame: object  # Frame T: gripper tcp or cup tip, +z along the approach
+    end_effector: object  # ModelInstanceIndex of the gripper, suction cup or spatula
+    tool_frame: object  # Frame T: gripper or spatula tcp, or cup tip, +z along the approach
     objects: list[objects.ObjectSpec]
     object_instances: list
     drop_box: object | None
@@ -406,12 +406,17 @@ def build_station(scenario: Scenario, *, with_planner: bool = False, grasp_detec
 
 def tool_box(scenario: Scenario) -> tuple[np.ndarray, np.ndarray]:
     """(centre p_TB, half extents) of the box in the tool frame T (+z along the approach) holding
-    the end effector: the gripper's palm and fingers open at full stroke, or the suction cup."""
+    the end effector: the gripper's palm and fingers open at full stroke, the suction cup, or the
+    spatula's shaft and blade."""
     ee = scenario.end_effector
     if ee.type == "parallel_gripper":
         top, bottom = -(ee.finger_length + PALM_HEIGHT - 0.01), 0.01  # the palm's top, the fingertips (tcp_z)
         half = [(ee.finger_width + 0.02) / 2, ee.stroke / 2 + ee.finger_thickness + 0.01, (bottom - top) / 2]
         return np.array([0.0, 0.0, (top + bottom) / 2]), np.array(half)
+    if ee.type == "spatula":
+        length = ee.cup_length + ee.blade_height  # shaft and blade, from the flange to the edge
+        half = [max(ee.blade_thickness / 2, ee.cup_radius), ee.blade_width / 2, length / 2]
+        return np.array([0.0, 0.0, TCP_ABOVE_EDGE - length / 2]), np.array(half)
     return np.array([0.0, 0.0, -ee.cup_length / 2]), np.array([ee.cup_radius, ee.cup_radius, ee.cup_length / 2])
 
 
@@ -463,6 +468,11 @@ def _connect_end_effector(builder, plant, scene_graph, scenario, ee_instance, to
         builder.Connect(gripper.GetOutputPort("finger_desired_state"),
                         plant.get_desired_state_input_port(ee_instance))
         return gripper.GetInputPort("width_command"), gripper.GetOutputPort("gripper_state")
+    if ee.type == "spatula":
+        # Nothing to actuate: the command goes nowhere and the state reads a gripper's (width,
+        # speed) of zero, so the planner's push runs as it does with a closed gripper.
+        passive = builder.AddNamedSystem("spatula", MatrixGain(np.zeros((2, 1))))
+        return passive.get_input_port(), passive.get_output_port()
     targets = []
     for instance in instances:
         body = objects.object_body(plant, instance)

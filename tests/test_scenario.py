@@ -6,7 +6,8 @@ from drake_manip.scenario import (
     Scenario, ScenarioError, load_scenario, parse_scenario, preset_names, with_plant_settings,
 )
 
-PRESETS = ("grasping_cell", "rl_cell", "suction_cell", "baxter_bench", "ravens_cell")
+PRESETS = ("grasping_cell", "rl_cell", "suction_cell", "baxter_bench", "ravens_cell",
+           "ravens_spatula_cell")
 
 
 def test_all_presets_ship_and_load():

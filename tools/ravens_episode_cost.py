@@ -31,7 +31,8 @@ def episode_cost(env, seed: int) -> dict:
         _, _, terminated, truncated, info = env.step(env.unwrapped.oracle())
         steps.append(time.perf_counter() - t)
         done = terminated or truncated
-    return {"seed": seed, "success": bool(info["success"]), "steps": len(steps), "reset_s": round(reset, 2),
+    return {"seed": seed, "success": bool(info["success"]), "task_reward": round(info["task_reward"], 3),
+            "steps": len(steps), "reset_s": round(reset, 2),
             "mean_step_s": round(float(np.mean(steps)), 2), "episode_s": round(reset + sum(steps), 2)}
 
 

@@ -131,13 +131,14 @@ class RavensEnv(gym.Env):
     metadata = {"render_modes": ["rgb_array"], "render_fps": 1}
     task: str = ""
     max_steps: int = 10
+    scenario: str = SCENARIO  # the cell's preset (sweeping-piles': the spatula's)
 
     def __init__(self, render_mode: str | None = None):
         if render_mode is not None and render_mode not in self.metadata["render_modes"]:
             raise ValueError(f"render_mode must be one of {self.metadata['render_modes']} or None, got {render_mode!r}")
         self.render_mode = render_mode
         object_specs, fixture_specs = self.models()
-        self.station = build_station(load_scenario(SCENARIO), with_planner=True, object_specs=object_specs,
+        self.station = build_station(load_scenario(self.scenario), with_planner=True, object_specs=object_specs,
                                      fixtures=fixture_specs)
         self.simulator = self.station.create_simulator()
         station, plant = self.station, self.station.plant
@@ -213,7 +214,7 @@ class RavensEnv(gym.Env):
         if self._done:
             raise gym.error.ResetNeeded("call reset() before step(): the episode ended or never began")
         pick, place = self._decode(action)
-        report = self._pick_and_place(pick, place)
+        report = self._act(pick, place)
         self._between_steps()
         obs = self._observe()
         total = self._task_reward()
@@ -344,12 +345,14 @@ class RavensEnv(gym.Env):
             out.append(a)
         return out[0], out[1]
 
-    def _run(self, primitive: str, p_W=(0.0, 0.0, 0.0), theta: float = 0.0):
-        """Simulate one primitive (retried once if its simulation fails); its PrimitiveResult,
-        or None when it failed on the retry too (the scene back to before it)."""
+    def _run(self, primitive: str, p_W=(0.0, 0.0, 0.0), theta: float = 0.0, **request):
+        """Simulate one primitive (retried once if its simulation fails; `request`: more fields of
+        its PrimitiveRequest); its PrimitiveResult, or None when it failed on the retry too (the
+        scene back to before it)."""
+        request.setdefault("symmetric", False)
         try:
-            return run_recoverable(self.station, self.simulator, primitive, p_W, theta, symmetric=False,
-                                   recoveries=self._recoveries).result
+            return run_recoverable(self.station, self.simulator, primitive, p_W, theta,
+                                   recoveries=self._recoveries, **request).result
         except SimulationFailed:
             return None
 
@@ -373,8 +376,9 @@ class RavensEnv(gym.Env):
         tip_z = surface_z + hang + RELEASE_CLEARANCE
         return self._run("place", [*xy, tip_z - PLACE_FINGERTIP_HEIGHT - FINGERTIP_BELOW_TCP], theta)
 
-    def _pick_and_place(self, pick: np.ndarray, place: np.ndarray) -> dict:
-        """Run the step's primitives; what they did, for `info`."""
+    def _act(self, pick: np.ndarray, place: np.ndarray) -> dict:
+        """Run the step's primitives (a pick and a place; sweeping-piles pushes); what they did,
+        for `info`."""
         if self._max_height_near(pick[0], pick[1], self._reach) < FREE_HEIGHT:
             return {"pick_status": "skipped", "place_status": "", "picked": ""}
         r, c = spec.pixel_index(pick[0], pick[1])

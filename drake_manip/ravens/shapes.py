@@ -27,14 +27,16 @@ MARKER = (0.006, 0.002)  # width, height of a goal zone's strips
 CONTAINER_WALL = (0.01, 0.03)  # thickness, height of packing-boxes' container
 
 
-def fixture(name: str, kind: str, boxes, color: str) -> ObjectSpec:
-    """A fixture or goal zone made of boxes: rigid, since it is locked where the task puts it."""
-    return box_object(name, kind, boxes, COLORS[color], rigid=True)
+def fixture(name: str, kind: str, boxes, color: str, collision: bool = True) -> ObjectSpec:
+    """A fixture or goal zone made of boxes: rigid, since it is locked where the task puts it
+    (without `collision` only drawn: nothing touches it)."""
+    return box_object(name, kind, boxes, COLORS[color], rigid=True, collision=collision)
 
 
-def block(name: str, color: str, size=(BLOCK_SIZE,) * 3) -> ObjectSpec:
-    """A box-shaped block (a 4 cm cube by default)."""
-    return box_object(name, "block", [(tuple(size), (0.0, 0.0, 0.0))], COLORS[color])
+def block(name: str, color: str, size=(BLOCK_SIZE,) * 3, density: float | None = None) -> ObjectSpec:
+    """A box-shaped block (a 4 cm cube by default; `density` None: the cubes' of `objects`)."""
+    kwargs = {} if density is None else {"density": density}
+    return box_object(name, "block", [(tuple(size), (0.0, 0.0, 0.0))], COLORS[color], **kwargs)
 
 
 #: The L-shaped block's two bars (size, centre) in its frame S: a 10 cm square's bottom and left
@@ -89,9 +91,10 @@ def corner_marker(name: str, size_xy, color: str = "green") -> ObjectSpec:
     return fixture(name, "corner", strips, color)
 
 
-def zone(name: str, size_xy, color: str = "gray") -> ObjectSpec:
-    """A flat goal zone MARKER[1] thick."""
-    return fixture(name, "zone", [((*size_xy, MARKER[1]), (0.0, 0.0, 0.0))], color)
+def zone(name: str, size_xy, color: str = "gray", collision: bool = True) -> ObjectSpec:
+    """A flat goal zone MARKER[1] thick (without `collision` a square drawn on the table, that
+    pushed objects slide over)."""
+    return fixture(name, "zone", [((*size_xy, MARKER[1]), (0.0, 0.0, 0.0))], color, collision)
 
 
 def pallet(name: str, size_xy, thickness: float, color: str = "gray") -> ObjectSpec:
