@@ -104,6 +104,43 @@ def rl_steps(steps: int, iterations: int) -> dict:
             "real_time_factor": float(np.sum(sims) / np.sum(walls)), "iterations_per_hour": 3600 / iteration}
 
 
+def late_training(warmup: int, iterations: int, fill: int) -> dict:
+    """Training iterations per hour late in a run: `Trainer.run` over `iterations` iterations and
+    the checkpoint at their end, from a trainer whose replay holds `fill` transitions (copies of its
+    first `warmup` real ones, written out by an untimed checkpoint first), as in the last stretch of
+    a 2,500-iteration run, where each checkpoint meets a nearly full buffer."""
+    import tempfile
+
+    import torch
+
+    try:
+        from drake_manip.rl.config import TrainConfig
+        from drake_manip.rl.trainer import Trainer
+    except ModuleNotFoundError:  # a tree from before rl/training.py was split (e6820e8)
+        from drake_manip.rl.training import TrainConfig, Trainer
+
+    torch.set_num_threads(1)
+    with tempfile.TemporaryDirectory() as out:
+        trainer = Trainer(TrainConfig(), os.path.join(out, "run"), command="benchmarks/sim_core.py")
+        try:
+            trainer.run(warmup, checkpoint_every=warmup, progress=False)
+            replay, n = trainer.replay, len(trainer.replay)
+            copies = np.arange(n, fill) % n
+            for array in replay._data.values():
+                array[n:fill] = array[copies]
+            replay._priority[n:fill] = replay._priority[copies]
+            replay._size = replay._position = fill
+            if hasattr(replay, "_added"):  # trees that save replay parts
+                replay._added = fill
+            trainer.save()
+            t0 = time.perf_counter()
+            trainer.run(warmup + iterations, checkpoint_every=warmup + iterations, progress=False)
+            elapsed = time.perf_counter() - t0
+        finally:
+            trainer.close()
+    return {"replay_transitions": fill, "iterations": iterations, "iterations_per_hour": 3600 * iterations / elapsed}
+
+
 def settled(count: int, sim_seconds: float) -> dict:
     """Real-time factor of `count` settled toy blocks in the RL cell, the arm holding still."""
     from drake_manip.scenario import load_scenario
@@ -140,7 +177,8 @@ def empty_cycle(cycles: int) -> dict:
     return {"real_time_factor": (context.get_time() - s0) / (time.perf_counter() - t0)}
 
 
-MEASURES = {"pick_attempts": pick_attempts, "rl_steps": rl_steps, "settled": settled, "empty_cycle": empty_cycle}
+MEASURES = {"pick_attempts": pick_attempts, "rl_steps": rl_steps, "late_training": late_training,
+            "settled": settled, "empty_cycle": empty_cycle}
 
 if __name__ == "__main__":
     name, *args = sys.argv[1:]

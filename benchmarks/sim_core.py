@@ -1,6 +1,7 @@
 """Simulation-core benchmark: this checkout against a baseline commit, side by side in one run.
 
     python benchmarks/sim_core.py [--baseline e6820e8] [--rounds 2] [--attempts 6] [--steps 6] [--iterations 16]
+        [--late-iterations 25] [--fill 2475] [--measures pick rl late settled empty]
 
 Each measure runs in a fresh subprocess whose `drake_manip` is the tree measured: this checkout, or
 a git worktree of the baseline commit (made under out/bench_worktrees/ on first use). Every round
@@ -14,6 +15,9 @@ table gives each tree's median over the rounds and the speed-up (baseline time /
   training iterations per hour of `Trainer.run` over --iterations from a new trainer (its first
   episode's drop and final checkpoint included), as each tree trains by default: since 2026-12-24
   ours learns from a step while it acts the next (`Trainer(overlap=True)`), the baseline in turn;
+- late training: training iterations per hour over --late-iterations and their checkpoint, with
+  the replay holding --fill transitions (copies of a new trainer's first 20), as at the end of a
+  2,500-iteration run, where each checkpoint meets a nearly full buffer;
 - 30 settled toy blocks, arm still: real-time factor over --sim-seconds;
 - the empty cell: real-time factor of the arm's pick-and-home motion with no objects, what an
   attempt would cost if nothing but the arm were simulated.
@@ -61,8 +65,10 @@ def probe(tree: Path, measure: str, *args) -> dict:
 
 
 #: The measures by name, and what --measures calls them.
-MEASURE_NAMES = {"pick attempt": "pick", "RL env step": "rl", "30 settled blocks": "settled",
-                 "empty cell, arm moving": "empty"}
+MEASURE_NAMES = {"pick attempt": "pick", "RL env step": "rl", "late training": "late",
+                 "30 settled blocks": "settled", "empty cell, arm moving": "empty"}
+#: Real training iterations that the late-training measure's replay is filled with copies of.
+LATE_WARMUP = 20
 
 
 def main(argv=None) -> Path:
@@ -73,6 +79,10 @@ def main(argv=None) -> Path:
     p.add_argument("--steps", type=int, default=6, help="greedy RL env steps per round")
     p.add_argument("--iterations", type=int, default=16,
                    help="training iterations per round (Trainer.run from a new trainer, its first drop included)")
+    p.add_argument("--late-iterations", type=int, default=25,
+                   help="training iterations of the late-training measure (default 25, one checkpoint interval)")
+    p.add_argument("--fill", type=int, default=2475,
+                   help="replay transitions before the late-training measure (default 2475; its capacity is 2500)")
     p.add_argument("--sim-seconds", type=float, default=5.0, help="simulated seconds of the settled scene")
     p.add_argument("--seed", type=int, default=0, help="clutter scene of the pick attempts")
     p.add_argument("--measures", nargs="+", choices=list(MEASURE_NAMES.values()),
@@ -80,11 +90,14 @@ def main(argv=None) -> Path:
                    help="which measures to run (default: all); a subset writes sim_core_<names>.json")
     p.add_argument("--out", type=Path, default=Path(__file__).resolve().parent / "results")
     args = p.parse_args(argv)
-    if min(args.rounds, args.attempts, args.steps, args.iterations) < 1 or not args.sim_seconds > 0:
-        p.error("--rounds, --attempts, --steps, --iterations and --sim-seconds must be positive")
+    if min(args.rounds, args.attempts, args.steps, args.iterations, args.late_iterations) < 1 or not args.sim_seconds > 0:
+        p.error("--rounds, --attempts, --steps, --iterations, --late-iterations and --sim-seconds must be positive")
+    if not LATE_WARMUP <= args.fill <= 2500 - args.late_iterations:
+        p.error(f"--fill must lie in [{LATE_WARMUP}, {2500 - args.late_iterations}] (the replay holds 2500), got {args.fill}")
     trees = {"baseline": worktree(args.baseline), "ours": ROOT}
     measures = {"pick attempt": ("pick_attempts", args.attempts, args.seed),
                 "RL env step": ("rl_steps", args.steps, args.iterations),
+                "late training": ("late_training", LATE_WARMUP, args.late_iterations, args.fill),
                 "30 settled blocks": ("settled", 30, args.sim_seconds),
                 "empty cell, arm moving": ("empty_cycle", 2)}
     measures = {name: call for name, call in measures.items() if MEASURE_NAMES[name] in args.measures}

@@ -15,7 +15,9 @@ numpy arrays, so :meth:`RankBasedReplay.save` writes a plain ``.npz`` loaded wit
 ``allow_pickle=False``, deflate-compressed: heightmaps of a table with a few blocks shrink about
 30-fold (ClutterRemoval heightmaps, measured before the candidates were stored: 502 kB per
 transition raw, 17.6 kB compressed, 2.4 ms per transition to write), so a 2,450-transition
-checkpoint is tens of MB, not 1.2 GB.
+checkpoint is tens of MB, not 1.2 GB. Writing it all takes seconds, though, so a checkpoint may
+write only the slots filled since the one before (``save(since=...)``, a *part*); the parts in
+order, read by :meth:`RankBasedReplay.load`, make the buffer again.
 """
 
 from __future__ import annotations
@@ -118,6 +120,7 @@ class RankBasedReplay:
         self._max_priority = 1.0
         self._position = 0
         self._size = 0
+        self._added = 0
 
     def __len__(self) -> int:
         return self._size
@@ -126,6 +129,11 @@ class RankBasedReplay:
     def nbytes(self) -> int:
         """Bytes of all preallocated storage (capacity × :attr:`bytes_per_transition`)."""
         return sum(a.nbytes for a in self._data.values()) + self._priority.nbytes
+
+    @property
+    def added(self) -> int:
+        """Transitions added since the buffer was new (the k-th went to slot k mod capacity)."""
+        return self._added
 
     @property
     def bytes_per_transition(self) -> int:
@@ -167,6 +175,7 @@ class RankBasedReplay:
         self._priority[i] = self._max_priority
         self._position = (i + 1) % self.capacity
         self._size = min(self._size + 1, self.capacity)
+        self._added += 1
         return i
 
     def _rank_distribution(self) -> np.ndarray:
@@ -209,62 +218,91 @@ class RankBasedReplay:
         if td_errors.size:
             self._max_priority = max(self._max_priority, float(np.abs(td_errors).max()))
 
-    def state_dict(self) -> dict[str, np.ndarray]:
-        """The buffer as numpy arrays only (the filled part of storage plus counters and settings)."""
-        state = {f"data/{name}": a[: self._size] for name, a in self._data.items()}
+    def state_dict(self, since: int | None = None) -> dict[str, np.ndarray]:
+        """The buffer as numpy arrays only: the filled part of storage, or with `since` (an earlier
+        :attr:`added`) only the slots written after it, listed in ``slots`` (all of storage once
+        it has been written round since), plus the priorities, counters and settings."""
+        if since is not None and not 0 <= since <= self._added:
+            raise ValueError(f"since must lie in [0, {self._added}] (transitions added so far), got {since}")
+        if since is None or self._added - since >= self.capacity:
+            state = {f"data/{name}": a[: self._size] for name, a in self._data.items()}
+        else:
+            slots = np.arange(since, self._added, dtype=np.int64) % self.capacity
+            state = {f"data/{name}": a[slots] for name, a in self._data.items()}
+            state["slots"] = slots
         state.update(
             priority=self._priority[: self._size], max_priority=np.float64(self._max_priority),
             position=np.int64(self._position), size=np.int64(self._size), capacity=np.int64(self.capacity),
             shape=np.array(self.shape, np.int64), with_prev_q=np.bool_(self.with_prev_q),
-            alpha=np.float64(self.alpha), beta=np.float64(self.beta),
+            alpha=np.float64(self.alpha), beta=np.float64(self.beta), added=np.int64(self._added),
         )
         return state
 
-    def load_state_dict(self, state) -> None:
-        """Restore a :meth:`state_dict` of a buffer with the same capacity, shape and prev_q setting;
-        a state saved before next_candidates were stored gets every action as a candidate."""
+    def load_state_dict(self, state) -> np.ndarray:
+        """Restore a :meth:`state_dict` of a buffer with the same capacity, shape and prev_q setting,
+        a part (``slots``) on top of what the buffer holds; return the slots it wrote. A state saved
+        before next_candidates were stored gets every action as a candidate."""
         mine = (self.capacity, self.shape, self.with_prev_q)
         theirs = (int(state["capacity"]), tuple(int(v) for v in state["shape"]), bool(state["with_prev_q"]))
         if mine != theirs:
             raise ValueError(f"state is of a buffer with (capacity, shape, with_prev_q) = {theirs}, this one is {mine}")
         size = int(state["size"])
+        slots = np.asarray(state["slots"]) if "slots" in state else np.arange(size)
+        if slots.size and (slots.min() < 0 or slots.max() >= size):
+            raise ValueError(f"slots must lie in [0, {size}), got range [{slots.min()}, {slots.max()}]")
         for name, array in self._data.items():
             if name == "next_candidates" and f"data/{name}" not in state:
-                array[:size] = 255
+                array[slots] = 255
                 continue
             stored = state[f"data/{name}"]
-            if stored.shape != (size, *array.shape[1:]) or stored.dtype != array.dtype:
-                expected = (size, *array.shape[1:])
+            if stored.shape != (len(slots), *array.shape[1:]) or stored.dtype != array.dtype:
+                expected = (len(slots), *array.shape[1:])
                 raise ValueError(f"data/{name}: expected {array.dtype} {expected}, got {stored.dtype} {stored.shape}")
-            array[:size] = stored
+            array[slots] = stored
         self._priority[:size] = state["priority"]
         self._max_priority, self._position, self._size = float(state["max_priority"]), int(state["position"]), size
+        # Files from before `added` was stored: any count with the right slot for the next one.
+        self._added = int(state["added"]) if "added" in state else size if size < self.capacity else size + self._position
         self.alpha, self.beta = float(state["alpha"]), float(state["beta"])
+        return slots
 
-    def save(self, path: str | os.PathLike) -> Path:
-        """Write :meth:`state_dict` to ``path`` as a compressed ``.npz`` (no pickle), atomically
-        (temporary file, then rename), and return the path."""
+    def save(self, path: str | os.PathLike, *, since: int | None = None) -> Path:
+        """Write :meth:`state_dict` (with `since`: a part) to ``path`` as a compressed ``.npz`` (no
+        pickle), atomically (temporary file, then rename), and return the path."""
         path = Path(path)
         tmp = path.with_name(path.name + ".tmp")
         with open(tmp, "wb") as f:
-            np.savez_compressed(f, **self.state_dict())
+            np.savez_compressed(f, **self.state_dict(since))
         os.replace(tmp, path)
         return path
 
     @classmethod
-    def load(cls, path: str | os.PathLike) -> RankBasedReplay:
-        """A buffer rebuilt from a file written by :meth:`save` (read with ``allow_pickle=False``);
-        ReplayFileError naming the file when it is missing or does not read as one."""
-        if not Path(path).is_file():
-            raise ReplayFileError(f"{path}: replay file not found")
-        try:
-            with np.load(path, allow_pickle=False) as state:
-                state = dict(state)
-            buffer = cls(int(state["capacity"]), shape=tuple(int(v) for v in state["shape"]),
-                         with_prev_q=bool(state["with_prev_q"]), alpha=float(state["alpha"]),
-                         beta=float(state["beta"]))
-            buffer.load_state_dict(state)
-        except (OSError, EOFError, KeyError, ValueError, zipfile.BadZipFile, zlib.error) as e:
-            raise ReplayFileError(f"{path}: not a readable replay file (truncated or corrupt?): "
-                                  f"{type(e).__name__}: {e}") from None
+    def load(cls, paths: str | os.PathLike | list) -> RankBasedReplay:
+        """A buffer rebuilt from a file written by :meth:`save`, or from a list of them: a first
+        file and the parts saved after it, in order (read with ``allow_pickle=False``).
+        ReplayFileError naming the file when one is missing or does not read as one, or when the
+        files leave slots unwritten."""
+        paths = [paths] if isinstance(paths, (str, os.PathLike)) else list(paths)
+        if not paths:
+            raise ValueError("no replay file given")
+        buffer, written = None, None
+        for path in paths:
+            if not Path(path).is_file():
+                raise ReplayFileError(f"{path}: replay file not found")
+            try:
+                with np.load(path, allow_pickle=False) as state:
+                    state = dict(state)
+                if buffer is None:
+                    buffer = cls(int(state["capacity"]), shape=tuple(int(v) for v in state["shape"]),
+                                 with_prev_q=bool(state["with_prev_q"]), alpha=float(state["alpha"]),
+                                 beta=float(state["beta"]))
+                    written = np.zeros(buffer.capacity, bool)
+                written[buffer.load_state_dict(state)] = True
+            except (OSError, EOFError, KeyError, ValueError, zipfile.BadZipFile, zlib.error) as e:
+                raise ReplayFileError(f"{path}: not a readable replay file (truncated or corrupt?): "
+                                      f"{type(e).__name__}: {e}") from None
+        if not written[: len(buffer)].all():
+            raise ReplayFileError(f"{paths[-1]}: the replay files {[Path(p).name for p in paths]} leave "
+                                  f"{int((~written[: len(buffer)]).sum())} of {len(buffer)} slots unwritten "
+                                  f"(a part missing?)")
         return buffer

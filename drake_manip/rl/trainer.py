@@ -19,12 +19,15 @@ between the two. :meth:`Trainer.step` is always the sequential iteration.
 
 Checkpoints (every ``checkpoint_every`` iterations and at the end, all atomic) in ``out``:
 ``checkpoint.safetensors`` (config, iteration, episode counter, model and optimiser, explorer,
-numpy Generator and torch RNG states, per-iteration history, finished episodes, the name of the
-replay file), ``replay-NNNNNN.npz`` (the buffer, written before the checkpoint that names it; older
-ones are deleted after), ``romannet.safetensors`` with its model card ``romannet.md``,
-``learning_curve.csv`` / ``.png``, and TensorBoard events in ``tensorboard/``; with ``keep_every``
-a copy of the weights and card every that many iterations (``romannet_itNNNNNN.safetensors``), so
-checkpoints along the run can be tested. A killed run
+numpy Generator and torch RNG states, per-iteration history, finished episodes, the names of the
+replay files), ``replay-NNNNNN.npz`` (the transitions added since the checkpoint before, up to the
+NNNNNN-th: a part of the buffer, written before the checkpoint that names it; a part whose slots
+have all been written again is deleted after), ``romannet.safetensors`` with its model card
+``romannet.md``, ``learning_curve.csv`` / ``.png``, and TensorBoard events in ``tensorboard/``;
+with ``keep_every`` a copy of the weights and card every that many iterations
+(``romannet_itNNNNNN.safetensors``), so checkpoints along the run can be tested. Parts, because
+the whole buffer took 3.7 s to write at 2,475 transitions (copies of 20 from ClutterRemoval), a
+part of 25 transitions 0.04 s, and 25 iterations take about 18 s. A killed run
 resumed with :meth:`Trainer.resume` continues from the last checkpoint's iteration with its exact
 learner and RNG state, having lost at most one interval; the env cannot be restored mid-episode,
 so a resumed run starts a new episode (the next of the seeded sequence) and the interrupted one is
@@ -99,6 +102,7 @@ class Trainer:
         self.sim_failures: list[dict] = []  # dropped steps: iteration, episode index, Drake's message
         self.overlap = overlap
         self._writer = None
+        self._replay_parts: list[tuple[str, int]] = []  # saved replay files: name, `added` when written
 
     # ---- one iteration ------------------------------------------------------------------------
     def claim_episode(self) -> int:
@@ -290,11 +294,20 @@ class Trainer:
         """Write the checkpoint set (module docstring), replay first, atomically, and with `keep` a
         copy of the weights and card named by the iteration; return the checkpoint path."""
         self.out.mkdir(parents=True, exist_ok=True)
-        replay_name = f"replay-{self.iteration:06d}.npz"
-        self.replay.save(self.out / replay_name)
-        path = save_checkpoint(self.out / CHECKPOINT, {**self.state_dict(), "replay_file": replay_name})
+        added, capacity = self.replay.added, self.replay.capacity
+        since = self._replay_parts[-1][1] if self._replay_parts else None
+        if since is None or added > since:
+            name = f"replay-{added:06d}.npz"  # unique: named by the transitions it ends at
+            self.replay.save(self.out / name, since=since)
+            whole = since is None or added - since >= capacity
+            # A part is kept while a slot it wrote has not been written again.
+            self._replay_parts = [] if whole else [(n, end) for n, end in self._replay_parts if end + capacity > added]
+            self._replay_parts.append((name, added))
+        names = [n for n, _ in self._replay_parts]
+        path = save_checkpoint(self.out / CHECKPOINT, {**self.state_dict(), "replay_files": names,
+                                                       "replay_added": [end for _, end in self._replay_parts]})
         for old in self.out.glob("replay-*.npz"):
-            if old.name != replay_name:
+            if old.name not in names:
                 old.unlink()
         self.write_curves()
         self.write_weights(self.out / WEIGHTS)
@@ -361,10 +374,14 @@ class Trainer:
         if set(overrides) - set(RESUME_OVERRIDES):
             raise ValueError(f"a resumed run may change only {RESUME_OVERRIDES}, got {sorted(overrides)}")
         config = dc.replace(stored_config(state["config"]), **overrides)
-        replay = RankBasedReplay.load(out / state["replay_file"])  # before the env is built: a bad file fails at once
+        # Checkpoints from before replay parts name one file of the whole buffer.
+        names = list(state["replay_files"]) if "replay_files" in state else [state["replay_file"]]
+        replay = RankBasedReplay.load([out / n for n in names])  # before the env is built: a bad file fails at once
         trainer = cls(config, out, **kwargs)
         trainer.load_state_dict({**state, "config": dc.asdict(config)})
         trainer.replay = replay
+        added = [int(a) for a in state["replay_added"]] if "replay_files" in state else [replay.added]
+        trainer._replay_parts = list(zip(names, added))
         return trainer
 
     def close(self) -> None:

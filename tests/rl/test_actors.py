@@ -43,7 +43,7 @@ def test_two_actors_feed_the_learner_one_update_per_transition(actor_run):
     assert trainer.episodes_started >= 2  # each actor was handed an episode of its own
     assert summary["simulation_failures"] == 0
     state = load_checkpoint(out / CHECKPOINT)
-    assert state["iteration"] == 4 and state["replay_file"] == "replay-000004.npz"
+    assert state["iteration"] == 4 and state["replay_files"] == ["replay-000002.npz", "replay-000004.npz"]
 
 
 @pytest.mark.slow

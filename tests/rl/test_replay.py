@@ -120,6 +120,34 @@ def test_state_round_trips_through_npz_without_pickle(tmp_path):
         RankBasedReplay(7, shape=SHAPE, with_prev_q=True).load_state_dict(buffer.state_dict())
 
 
+def test_parts_saved_since_each_checkpoint_rebuild_the_buffer_across_wrap_around(tmp_path):
+    """A part holds only the slots written since `since`; the first file and its parts in order
+    give the buffer, also once the ring has wrapped; a part over a whole round is the whole buffer."""
+    buffer = RankBasedReplay(5, shape=SHAPE, with_prev_q=True)
+    paths, since = [], None
+    for step, count in enumerate((3, 2, 4, 1)):  # 10 added: twice round the ring
+        for i in range(count):
+            buffer.add(_transition(10 * step + i, prev_q=True))
+        buffer.update_priorities(np.array([0, len(buffer) - 1]), np.array([2.0 + step, 0.1]))
+        paths.append(buffer.save(tmp_path / f"part{step}.npz", since=since))
+        since = buffer.added
+    with np.load(paths[1]) as part:
+        assert part["slots"].tolist() == [3, 4] and part["data/depth"].shape == (2, *SHAPE)
+    with np.load(paths[2]) as part:
+        assert part["slots"].tolist() == [0, 1, 2, 3]
+    loaded = RankBasedReplay.load(paths)
+    for key, value in buffer.state_dict().items():
+        assert np.array_equal(loaded.state_dict()[key], value), key
+    assert loaded.added == buffer.added == 10
+    # The last two parts wrote every slot again (the trainer then deletes the first two).
+    assert np.array_equal(RankBasedReplay.load(paths[2:]).state_dict()["data/depth"], buffer.state_dict()["data/depth"])
+    with pytest.raises(ReplayFileError, match=r"part2.npz: .* leave 1 of 5 slots unwritten \(a part missing\?\)"):
+        RankBasedReplay.load(paths[2:3])
+    assert "slots" not in buffer.state_dict(since=buffer.added - 5)  # a whole round: every slot
+    with pytest.raises(ValueError, match=r"since must lie in \[0, 10\]"):
+        buffer.state_dict(since=11)
+
+
 def test_missing_truncated_and_foreign_replay_files_are_named(tmp_path):
     buffer = RankBasedReplay(4, shape=SHAPE)
     for i in range(4):

@@ -77,8 +77,9 @@ def test_run_writes_checkpoint_weights_card_and_curves(runs):
     out, trainer = runs["out"], runs["trainer"]
     assert trainer.iteration == 6 and len(trainer.replay) == 6
     state = load_checkpoint(out / CHECKPOINT)
-    assert state["iteration"] == 6 and state["replay_file"] == "replay-000006.npz"
-    assert sorted(p.name for p in out.glob("replay-*.npz")) == ["replay-000006.npz"]  # older ones removed
+    # One part per checkpoint, each of the transitions added since the one before.
+    assert state["iteration"] == 6 and state["replay_files"] == ["replay-000003.npz", "replay-000006.npz"]
+    assert sorted(p.name for p in out.glob("replay-*.npz")) == state["replay_files"]
     assert load_romannet(out / WEIGHTS).config["channels"] == 8
     card = card_path(out / WEIGHTS).read_text()
     assert "pytest" in card and "iterations: 6" in card and "ClutterRemoval" in card
@@ -89,6 +90,34 @@ def test_run_writes_checkpoint_weights_card_and_curves(runs):
     h = trainer.history
     assert all(len(v) == 6 for v in h.values())
     assert all(math.isfinite(x) for x in h["loss"] + h["td_loss"])
+
+
+def test_checkpoints_keep_the_replay_parts_not_yet_written_over(tmp_path):
+    """Each checkpoint writes the transitions added since the one before; a part whose slots were
+    all written again is deleted, and a resumed run reads the rest back into the same buffer."""
+    from drake_manip.rl.replay import Transition
+
+    trainer = Trainer(dc.replace(TINY, replay_capacity=4), tmp_path, command="pytest")
+    try:
+        rows, cols = trainer.env.obs_workspace.shape
+        for count in (3, 2, 3):
+            for i in range(count):
+                depth = np.full((rows, cols), 0.01 * (trainer.replay.added + 1), np.float32)
+                color = np.zeros((rows, cols, 3), np.uint8)
+                trainer.replay.add(Transition(color, depth, "push", 1, 2, 0.0, 0.0, color, depth, False))
+            trainer.save()
+        # 8 added into 4 slots: the part of iteration 3 (transitions 0-2) is all overwritten.
+        state = load_checkpoint(tmp_path / CHECKPOINT)
+        assert state["replay_files"] == ["replay-000005.npz", "replay-000008.npz"]
+        assert sorted(p.name for p in tmp_path.glob("replay-*.npz")) == state["replay_files"]
+        resumed = Trainer.resume(tmp_path, command="pytest")
+        try:
+            for key, value in trainer.replay.state_dict().items():
+                assert np.array_equal(resumed.replay.state_dict()[key], value), key
+        finally:
+            resumed.close()
+    finally:
+        trainer.close()
 
 
 @pytest.mark.slow

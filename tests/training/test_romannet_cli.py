@@ -56,7 +56,7 @@ def test_killed_run_resumes_from_its_last_checkpoint(killed_and_resumed):
     state = load_checkpoint(out / "checkpoint.safetensors")
     assert state["iteration"] == saved + 2 and len(state["history"]["success"]) == saved + 2
     assert state["episodes_started"] >= 2  # the resumed run began a new episode
-    assert len(list(out.glob("replay-*.npz"))) == 1 and not list(out.glob("*.tmp"))
+    assert sorted(p.name for p in out.glob("replay-*.npz")) == state["replay_files"] and not list(out.glob("*.tmp"))
     assert len((out / "learning_curve.csv").read_text().splitlines()) == saved + 3
 
 
