@@ -12,7 +12,7 @@ import pytest
 import torch
 from safetensors import safe_open
 
-from drake_manip.checkpoint import load_checkpoint
+from drake_manip.checkpoint import load_checkpoint, save_checkpoint
 from drake_manip.models.romannet import PRIMITIVES, load_romannet
 from drake_manip.rl.acting import progress_reference, step_reward
 from drake_manip.rl.candidates import candidate_mask, failed_action_mask
@@ -110,12 +110,16 @@ def test_checkpoints_keep_the_replay_parts_not_yet_written_over(tmp_path):
         state = load_checkpoint(tmp_path / CHECKPOINT)
         assert state["replay_files"] == ["replay-000005.npz", "replay-000008.npz"]
         assert sorted(p.name for p in tmp_path.glob("replay-*.npz")) == state["replay_files"]
-        resumed = Trainer.resume(tmp_path, command="pytest")
-        try:
-            for key, value in trainer.replay.state_dict().items():
-                assert np.array_equal(resumed.replay.state_dict()[key], value), key
-        finally:
-            resumed.close()
+        old = {k: v for k, v in state.items() if k not in ("replay_files", "replay_added")}
+        trainer.replay.save(tmp_path / "whole.npz")
+        save_checkpoint(tmp_path / "old" / CHECKPOINT, {**old, "replay_file": "../whole.npz"})  # before parts
+        for out in (tmp_path, tmp_path / "old"):
+            resumed = Trainer.resume(out, command="pytest")
+            try:
+                for key, value in trainer.replay.state_dict().items():
+                    assert np.array_equal(resumed.replay.state_dict()[key], value), (out, key)
+            finally:
+                resumed.close()
     finally:
         trainer.close()
 
