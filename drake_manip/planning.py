@@ -63,7 +63,9 @@ class PrimitiveRequest:
     take yaw θ + π instead where that is nearer (a gripper, or a suction cup whose held object's
     turn does not matter); False holds θ exactly, so a suction place turns the object by the
     change of θ from its pick. `push_length`: how far a push goes along θ (m; the dissertation's
-    10 cm by default, Ravens' push from a start to an end point gives its own).
+    10 cm by default, Ravens' push from a start to an end point gives its own). `pre_height`: how
+    far above its points the tool approaches and retreats (m; manipulating-rope's is low, so a
+    lifted bead does not lift the whole rope).
     """
 
     primitive: str
@@ -72,6 +74,7 @@ class PrimitiveRequest:
     id: int = 0
     symmetric: bool = True
     push_length: float = PUSH_LENGTH
+    pre_height: float = PRE_HEIGHT
 
 
 @dc.dataclass
@@ -163,6 +166,7 @@ class MotionPlanner:
         self._first_seed = None if seed is None else np.array(seed, dtype=float)
         self._symmetric = True  # the request's, while `plan` builds its phases
         self._push_length = PUSH_LENGTH  # likewise
+        self._pre_height = PRE_HEIGHT
         self.speed_scale = 1.0  # every timed path's speed is scaled by this (recovery's safe retry slows it)
 
     # ---- kinematics -------------------------------------------------------------------------
@@ -297,11 +301,14 @@ class MotionPlanner:
             raise PlanningError(f"request position/yaw must be finite, got {request.p_W}, {request.theta}")
         if not (np.isfinite(request.push_length) and request.push_length > 0):
             raise PlanningError(f"push_length must be a positive length in m, got {request.push_length}")
+        if not (np.isfinite(request.pre_height) and request.pre_height > 0):
+            raise PlanningError(f"pre_height must be a positive height in m, got {request.pre_height}")
         solves0, time0 = self.ik_solves, self.ik_time
         builder = getattr(self, f"_plan_{request.primitive}")
         q_now = np.asarray(q_now, dtype=float)
         self._symmetric = request.symmetric
         self._push_length = request.push_length
+        self._pre_height = request.pre_height
         # Keyframes are solved from the current configuration (or the scenario's keyframe seed)
         # first, then from the arm's own home over the workspace: from the parked pose IK can
         # land on a wrist branch whose straight approach or lift lines are not reachable.
@@ -340,12 +347,12 @@ class MotionPlanner:
         direction = np.array([np.cos(theta), np.sin(theta), 0.0])
         start = np.array([p[0], p[1], self._tcp_z(p[2] + PUSH_ABOVE)])
         end = start + self._push_length * direction
-        above = start + [0, 0, PRE_HEIGHT]
+        above = start + [0, 0, self._pre_height]
         # Fingers (or a spatula's blade) across the push direction so they sweep a wide front.
         q_above = self._reach(above, theta + np.pi / 2, q_now, "push pre-pose")
         qs_down, down = self._chain(q_above, above, start, "push approach")
         qs_push, push = self._chain(qs_down[-1], start, end, "push stroke")
-        qs_up, up = self._chain(qs_push[-1], end, end + [0, 0, PRE_HEIGHT], "push retreat")
+        qs_up, up = self._chain(qs_push[-1], end, end + [0, 0, self._pre_height], "push retreat")
         ee = 0.0  # gripper closed / suction off
         return [Phase(self.joint_move(q_now, q_above), ee, "move above"), Phase(down, ee, "approach"),
                 Phase(push, ee, "push"), Phase(up, ee, "retreat")]
@@ -354,7 +361,7 @@ class MotionPlanner:
         if self._suction:
             return self._plan_suction_pick(p, theta, q_now)
         target = np.array([p[0], p[1], float(pick_tcp_height(p[2], self._z_table, self.scenario.end_effector))])
-        above = target + [0, 0, PRE_HEIGHT]
+        above = target + [0, 0, self._pre_height]
         q_above = self._reach(above, theta, q_now, "pick pre-pose")
         qs_down, down = self._chain(q_above, above, target, "pick approach")
         qs_up, up = self._chain(qs_down[-1], target, above, "pick lift")
@@ -366,13 +373,13 @@ class MotionPlanner:
 
     def _plan_suction_pick(self, p, theta, q_now):
         target = np.array([p[0], p[1], max(p[2] - 0.02, self._z_table + TABLE_CLEARANCE)])
-        above = np.array([p[0], p[1], p[2] + PRE_HEIGHT])
+        above = np.array([p[0], p[1], p[2] + self._pre_height])
         q_above = self._reach(above, theta, q_now, "suction pre-pose")
         _, down = self._chain(q_above, above, target, "suction approach")
 
         def lift_from(q_stop):
             p_stop = self.tool_pose(q_stop).translation()
-            _, up = self._chain(q_stop, p_stop, p_stop + [0, 0, PRE_HEIGHT], "suction lift")
+            _, up = self._chain(q_stop, p_stop, p_stop + [0, 0, self._pre_height], "suction lift")
             return Phase(up, 1.0, "lift")
 
         return [Phase(self.joint_move(q_now, q_above), 0.0, "move above"),
@@ -383,7 +390,7 @@ class MotionPlanner:
         release = 0.0 if self._suction else self._open
         hold = 1.0 if self._suction else 0.0
         target = np.array([p[0], p[1], self._tcp_z(p[2] + PLACE_FINGERTIP_HEIGHT)])
-        above = target + [0, 0, PRE_HEIGHT]
+        above = target + [0, 0, self._pre_height]
         q_above = self._reach(above, theta, q_now, "place pre-pose")
         qs_down, down = self._chain(q_above, above, target, "place approach")
         _, up = self._chain(qs_down[-1], target, above, "place retreat")

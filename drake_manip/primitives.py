@@ -10,7 +10,7 @@ from collections.abc import Callable
 
 import numpy as np
 
-from drake_manip.planning import PUSH_LENGTH, PrimitiveRequest
+from drake_manip.planning import PRE_HEIGHT, PUSH_LENGTH, PrimitiveRequest
 from drake_manip.station import CHECK_PERIOD
 from drake_manip.systems.planner import PrimitiveResult
 
@@ -28,12 +28,14 @@ class PrimitiveOutcome:
 
 def run_primitive(station, simulator, primitive: str, p_W=(0.0, 0.0, 0.0), theta: float = 0.0,
                   *, timeout: float = 30.0, after_advance: Callable[[], None] | None = None,
-                  symmetric: bool = True, push_length: float = PUSH_LENGTH) -> PrimitiveOutcome:
+                  symmetric: bool = True, push_length: float = PUSH_LENGTH,
+                  pre_height: float = PRE_HEIGHT) -> PrimitiveOutcome:
     """Send one request to a station built `with_planner=True` and simulate until it ends.
 
     `timeout` is in simulated seconds; a primitive still running then raises RuntimeError.
     `after_advance` is called after every `AdvanceTo`, which a simulator monitor may have ended
-    early (see `drake_manip.ejection`), to act on the state there. `symmetric` and `push_length`
+    early (see `drake_manip.ejection`), to act on the state there. `symmetric`, `push_length` and
+    `pre_height`
     go to the request (`PrimitiveRequest`).
     """
     diagram = station.diagram
@@ -41,7 +43,7 @@ def run_primitive(station, simulator, primitive: str, p_W=(0.0, 0.0, 0.0), theta
         raise ValueError("run_primitive needs a station built with build_station(..., with_planner=True)")
     context = simulator.get_mutable_context()
     request = PrimitiveRequest(primitive, tuple(float(v) for v in p_W), float(theta), next(_ids), symmetric,
-                               float(push_length))
+                               float(push_length), float(pre_height))
     diagram.GetInputPort("primitive_request").FixValue(context, request)
     result_port = diagram.GetOutputPort("primitive_result")
     t_start, wall_start = context.get_time(), time.perf_counter()

@@ -324,7 +324,7 @@ def camera_info(scenario: Scenario) -> CameraInfo:
 def build_station(scenario: Scenario, *, with_planner: bool = False, grasp_detector=None,
                   romannet=None, camera_pose: RigidTransform | None = None, meshcat=None,
                   object_specs: list[objects.ObjectSpec] | None = None,
-                  fixtures: list[objects.ObjectSpec] | None = None) -> Station:
+                  fixtures: list[objects.ObjectSpec] | None = None, before_finalize=None) -> Station:
     """Build the cell's Diagram; pass a Meshcat to watch it (never needed headless).
 
     With `with_planner`, a PrimitivePlanner drives the arm and end effector, and the diagram
@@ -337,7 +337,9 @@ def build_station(scenario: Scenario, *, with_planner: bool = False, grasp_detec
     scenario's true pose, the default. `object_specs` replaces the scenario's object set with
     these loose objects; `fixtures` are free bodies kept apart from `Station.objects` (goal zones,
     fixtures a task poses and locks): a suction cup seals on them as on anything, so a pick on
-    a locked one stops there and lifts nothing.
+    a locked one stops there and lifts nothing. `before_finalize(plant, object_instances)` is
+    called just before the plant is finalized, to add what loose bodies alone do not model (the
+    constraints that join a Ravens rope's links).
     """
     builder = DiagramBuilder()
     plant, scene_graph = AddMultibodyPlant(plant_config(scenario.plant), builder)
@@ -357,6 +359,8 @@ def build_station(scenario: Scenario, *, with_planner: bool = False, grasp_detec
         center = (np.array(ws.bounds_min) + np.array(ws.bounds_max)) / 2
         (drop_box,) = offline_parser(plant).AddModelsFromString(objects.drop_box_sdf(
             drop_box_inner_size(scenario), DROP_BOX_HEIGHT, p_WB=[*center, ws.table_height + 0.001]), "sdf")
+    if before_finalize is not None:
+        before_finalize(plant, instances)
     plant.Finalize()
 
     arm_io = builder.AddSystem(arm_interface(plant, arm))

@@ -18,6 +18,7 @@ TASKS = {
     "palletizing-boxes": "drake_manip.ravens.tasks.palletizing_boxes:PalletizingBoxes",
     "assembling-kits": "drake_manip.ravens.tasks.assembling_kits:AssemblingKits",
     "packing-boxes": "drake_manip.ravens.tasks.packing_boxes:PackingBoxes",
+    "manipulating-rope": "drake_manip.ravens.tasks.manipulating_rope:ManipulatingRope",
     "sweeping-piles": "drake_manip.ravens.tasks.sweeping_piles:SweepingPiles",
 }
 

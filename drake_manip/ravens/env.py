@@ -125,7 +125,8 @@ class RavensEnv(gym.Env):
     `models()` -> (objects the cup may pick, fixtures): built once per env; `_spawn(rng)` poses
     them for an episode (`set_pose`, `fix`, `park`); `stages()` the reward's stages for that
     episode; `oracle()` the expert's next action; `_between_steps()` may change the scene after
-    a step. See the module docstring for the API.
+    a step; `_before_finalize` may add to the plant what loose bodies do not model. See the module
+    docstring for the API.
     """
 
     metadata = {"render_modes": ["rgb_array"], "render_fps": 1}
@@ -139,7 +140,7 @@ class RavensEnv(gym.Env):
         self.render_mode = render_mode
         object_specs, fixture_specs = self.models()
         self.station = build_station(load_scenario(self.scenario), with_planner=True, object_specs=object_specs,
-                                     fixtures=fixture_specs)
+                                     fixtures=fixture_specs, before_finalize=self._before_finalize)
         self.simulator = self.station.create_simulator()
         station, plant = self.station, self.station.plant
         self.object_specs, self.fixture_specs = object_specs, fixture_specs
@@ -181,6 +182,10 @@ class RavensEnv(gym.Env):
     def oracle(self) -> dict:
         """The scripted expert's next action (same format as `action_space`) from the true poses."""
         raise NotImplementedError
+
+    def _before_finalize(self, plant, object_instances) -> None:
+        """Add to the plant, before it is finalized, what the task's loose bodies alone do not
+        model (manipulating-rope joins its links); by default nothing."""
 
     def _between_steps(self) -> None:
         """Change the scene after a step's primitives, before it is observed (palletizing brings

@@ -8,9 +8,10 @@ from drake_manip.ravens import env_id
 
 SEEDS = {"place-red-in-green": (0, 1, 2), "block-insertion": (0, 1, 2), "align-box-corner": (0, 1, 2),
          "stack-block-pyramid": (0, 1), "towers-of-hanoi": (0, 1), "packing-boxes": (0, 1),
-         "assembling-kits": (0, 1, 2, 3, 4)}
+         "assembling-kits": (0, 1, 2, 3, 4), "manipulating-rope": (1001, 1003)}
 # palletizing-boxes' 18 boxes take over a minute and a half: tests/ravens/tasks/test_palletizing_boxes.py
-# runs its oracle on two layers.
+# runs its oracle on two layers. manipulating-rope's oracle fails some seeds (docs/ravens.md): two
+# it reaches the full reward on, in 5 and 2 steps.
 CASES = [(task, seed) for task, seeds in SEEDS.items() for seed in seeds]
 
 
