@@ -18,6 +18,7 @@ import dataclasses as dc
 import time
 
 import numpy as np
+from pydrake.common.eigen_geometry import AngleAxis
 from pydrake.math import RigidTransform, RollPitchYaw, RotationMatrix
 from pydrake.multibody.inverse_kinematics import InverseKinematics
 from pydrake.multibody.plant import MultibodyPlant
@@ -65,7 +66,9 @@ class PrimitiveRequest:
     change of θ from its pick. `push_length`: how far a push goes along θ (m; the dissertation's
     10 cm by default, Ravens' push from a start to an end point gives its own). `pre_height`: how
     far above its points the tool approaches and retreats (m; manipulating-rope's is low, so a
-    lifted bead does not lift the whole rope).
+    lifted bead does not lift the whole rope). `normal_W`: for a suction pick, the surface normal
+    at p_W (a unit vector with positive z): the cup approaches along it and meets the surface
+    head-on, so it seals on a tilted face beyond its seal cone; None comes straight down.
     """
 
     primitive: str
@@ -75,6 +78,7 @@ class PrimitiveRequest:
     symmetric: bool = True
     push_length: float = PUSH_LENGTH
     pre_height: float = PRE_HEIGHT
+    normal_W: tuple[float, float, float] | None = None
 
 
 @dc.dataclass
@@ -131,6 +135,18 @@ def R_WT_top_down(theta: float) -> RotationMatrix:
         RotationMatrix.MakeXRotation(np.pi))
 
 
+def R_WT_facing(normal_W, theta: float) -> RotationMatrix:
+    """Tool pointing against the unit `normal_W` (z_T = -normal): the top-down pose of yaw θ tilted
+    by the smallest turn that takes +z_W onto the normal."""
+    n = np.asarray(normal_W, dtype=float)
+    axis = np.cross([0.0, 0.0, 1.0], n)
+    angle = float(np.arctan2(np.linalg.norm(axis), n[2]))
+    if angle < 1e-9:
+        return R_WT_top_down(theta)
+    tilt = RotationMatrix(AngleAxis(angle, axis / np.linalg.norm(axis)))
+    return tilt.multiply(R_WT_top_down(theta))
+
+
 def build_arm_plant(scenario: Scenario):
     """A plant of the fixtures, arm and end effector only (no loose objects), for planning."""
     plant = MultibodyPlant(0.0)
@@ -167,6 +183,7 @@ class MotionPlanner:
         self._symmetric = True  # the request's, while `plan` builds its phases
         self._push_length = PUSH_LENGTH  # likewise
         self._pre_height = PRE_HEIGHT
+        self._normal = None
         self.speed_scale = 1.0  # every timed path's speed is scaled by this (recovery's safe retry slows it)
 
     # ---- kinematics -------------------------------------------------------------------------
@@ -214,20 +231,21 @@ class MotionPlanner:
             return None
         return result.GetSolution(q)[self._q_index]
 
-    def line(self, q_start: np.ndarray, p_from, p_to) -> list[np.ndarray] | None:
-        """IK chain along the straight segment p_from → p_to (tool yaw fixed to the start's)."""
+    def line(self, q_start: np.ndarray, p_from, p_to, R_WT: RotationMatrix | None = None) -> list[np.ndarray] | None:
+        """IK chain along the straight segment p_from → p_to, the tool held at `R_WT` (None:
+        pointing down at the start's yaw)."""
         p_from, p_to = np.asarray(p_from, float), np.asarray(p_to, float)
-        yaw = _yaw_of(self.tool_pose(q_start))
+        R_WT = R_WT if R_WT is not None else R_WT_top_down(_yaw_of(self.tool_pose(q_start)))
         n = max(1, int(np.ceil(np.linalg.norm(p_to - p_from) / LINE_STEP)))
         qs = [q_start]
         for s in np.linspace(0, 1, n + 1)[1:]:
-            q = self._line_step(p_from + s * (p_to - p_from), yaw, qs[-1])
+            q = self._line_step(p_from + s * (p_to - p_from), R_WT, qs[-1])
             if q is None:
                 return None
             qs.append(q)
         return qs
 
-    def _line_step(self, p_WT, yaw: float, q_prev: np.ndarray) -> np.ndarray | None:
+    def _line_step(self, p_WT, R_WT: RotationMatrix, q_prev: np.ndarray) -> np.ndarray | None:
         """The next q of an IK chain, within LINE_MAX_JUMP of q_prev in every joint; None if none.
 
         Seeded at q_prev itself, SNOPT can leave for another IK branch: an IK solution nearest
@@ -235,7 +253,7 @@ class MotionPlanner:
         takes a large step (it did on the first step of a pick lift retracing its approach). A seed nudged
         LINE_RESEED_NUDGE off q_prev does not, so that is the second try."""
         for seed in (q_prev, q_prev + LINE_RESEED_NUDGE):
-            q = self.solve_pose(p_WT, yaw, seed, symmetric=False)
+            q = self.solve_tool_pose(p_WT, R_WT, seed)
             if q is not None and np.max(np.abs(q - q_prev)) <= LINE_MAX_JUMP:
                 return q
         return None
@@ -303,12 +321,17 @@ class MotionPlanner:
             raise PlanningError(f"push_length must be a positive length in m, got {request.push_length}")
         if not (np.isfinite(request.pre_height) and request.pre_height > 0):
             raise PlanningError(f"pre_height must be a positive height in m, got {request.pre_height}")
+        if request.normal_W is not None and not (
+                np.all(np.isfinite(request.normal_W)) and abs(np.linalg.norm(request.normal_W) - 1) < 1e-6
+                and request.normal_W[2] > 0):
+            raise PlanningError(f"normal_W must be a unit vector with positive z, got {request.normal_W}")
         solves0, time0 = self.ik_solves, self.ik_time
         builder = getattr(self, f"_plan_{request.primitive}")
         q_now = np.asarray(q_now, dtype=float)
         self._symmetric = request.symmetric
         self._push_length = request.push_length
         self._pre_height = request.pre_height
+        self._normal = None if request.normal_W is None else np.asarray(request.normal_W, dtype=float)
         # Keyframes are solved from the current configuration (or the scenario's keyframe seed)
         # first, then from the arm's own home over the workspace: from the parked pose IK can
         # land on a wrist branch whose straight approach or lift lines are not reachable.
@@ -330,8 +353,8 @@ class MotionPlanner:
                                 f" with yaw {np.degrees(theta):.0f} deg")
         return q
 
-    def _chain(self, q_start, p_from, p_to, what: str):
-        qs = self.line(q_start, p_from, p_to)
+    def _chain(self, q_start, p_from, p_to, what: str, R_WT: RotationMatrix | None = None):
+        qs = self.line(q_start, p_from, p_to, R_WT)
         if qs is None:
             raise PlanningError(f"{what}: the straight line {np.round(p_from, 3).tolist()} → "
                                 f"{np.round(p_to, 3).tolist()} is not reachable")
@@ -372,18 +395,42 @@ class MotionPlanner:
                 Phase(up, 0.0, "lift")]
 
     def _plan_suction_pick(self, p, theta, q_now):
+        if self._normal is not None:
+            return self._plan_suction_pick_facing(p, theta, q_now, self._normal)
         target = np.array([p[0], p[1], max(p[2] - 0.02, self._z_table + TABLE_CLEARANCE)])
         above = np.array([p[0], p[1], p[2] + self._pre_height])
         q_above = self._reach(above, theta, q_now, "suction pre-pose")
         _, down = self._chain(q_above, above, target, "suction approach")
-
-        def lift_from(q_stop):
-            p_stop = self.tool_pose(q_stop).translation()
-            _, up = self._chain(q_stop, p_stop, p_stop + [0, 0, self._pre_height], "suction lift")
-            return Phase(up, 1.0, "lift")
-
         return [Phase(self.joint_move(q_now, q_above), 0.0, "move above"),
-                Phase(down, 1.0, "descend until sealed", until="sealed", then=lift_from)]
+                Phase(down, 1.0, "descend until sealed", until="sealed", then=self._suction_lift)]
+
+    def _plan_suction_pick_facing(self, p, theta, q_now, normal):
+        """A suction pick along the surface normal: the cup tilted to face it, from `pre_height`
+        out along it to 2 cm into the surface (stopping where it seals), then straight up."""
+        p = np.asarray(p, dtype=float)
+        above, target = p + self._pre_height * normal, p - 0.02 * normal
+        target[2] = max(target[2], self._z_table + TABLE_CLEARANCE)
+        q_above, R_WT = None, None
+        for yaw in (theta, theta + np.pi):  # the cup is round: either yaw will do
+            R = R_WT_facing(normal, yaw)
+            q = self.solve_tool_pose(above, R, self._keyframe_seed)
+            if q is not None and (q_above is None or np.linalg.norm(q - q_now) < np.linalg.norm(q_above - q_now)):
+                q_above, R_WT = q, R
+        if q_above is None:
+            raise PlanningError(f"suction pre-pose: no IK solution for the tool at {np.round(above, 3).tolist()} "
+                                f"facing the normal {np.round(normal, 3).tolist()}")
+        _, down = self._chain(q_above, above, target, "suction approach", R_WT)
+        return [Phase(self.joint_move(q_now, q_above), 0.0, "move above"),
+                Phase(down, 1.0, "descend until sealed", until="sealed", then=self._suction_lift)]
+
+    def _suction_lift(self, q_stop):
+        """The lift from where the cup sealed: `pre_height` straight up, a tilted cup held as it is."""
+        X_WT = self.tool_pose(q_stop)
+        p_stop = X_WT.translation()
+        R_WT = X_WT.rotation() if self._normal is not None else None
+        _, up = self._chain(q_stop, p_stop, p_stop + [0, 0, self._pre_height], "suction lift", R_WT)
+        return Phase(up, 1.0, "lift")
+
 
     def _plan_place(self, p, theta, q_now):
         ee = self.scenario.end_effector

@@ -29,20 +29,21 @@ class PrimitiveOutcome:
 def run_primitive(station, simulator, primitive: str, p_W=(0.0, 0.0, 0.0), theta: float = 0.0,
                   *, timeout: float = 30.0, after_advance: Callable[[], None] | None = None,
                   symmetric: bool = True, push_length: float = PUSH_LENGTH,
-                  pre_height: float = PRE_HEIGHT) -> PrimitiveOutcome:
+                  pre_height: float = PRE_HEIGHT, normal_W=None) -> PrimitiveOutcome:
     """Send one request to a station built `with_planner=True` and simulate until it ends.
 
     `timeout` is in simulated seconds; a primitive still running then raises RuntimeError.
     `after_advance` is called after every `AdvanceTo`, which a simulator monitor may have ended
-    early (see `drake_manip.ejection`), to act on the state there. `symmetric`, `push_length` and
-    `pre_height` go to the request (`PrimitiveRequest`).
+    early (see `drake_manip.ejection`), to act on the state there. `symmetric`, `push_length`,
+    `pre_height` and `normal_W` go to the request (`PrimitiveRequest`).
     """
     diagram = station.diagram
     if not diagram.HasInputPort("primitive_request"):
         raise ValueError("run_primitive needs a station built with build_station(..., with_planner=True)")
     context = simulator.get_mutable_context()
     request = PrimitiveRequest(primitive, tuple(float(v) for v in p_W), float(theta), next(_ids), symmetric,
-                               float(push_length), float(pre_height))
+                               float(push_length), float(pre_height),
+                               None if normal_W is None else tuple(float(v) for v in normal_W))
     diagram.GetInputPort("primitive_request").FixValue(context, request)
     result_port = diagram.GetOutputPort("primitive_result")
     t_start, wall_start = context.get_time(), time.perf_counter()

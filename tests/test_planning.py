@@ -122,3 +122,29 @@ def test_a_line_step_reseeds_when_snopt_leaves_for_another_branch(monkeypatch):
     monkeypatch.setattr(planning, "LINE_RESEED_NUDGE", 0.0)  # no second seed: the case it is for
     with pytest.raises(PlanningError, match="pick lift"):
         planner.plan(request, planner.home_q)
+
+
+def test_a_suction_pick_given_a_normal_meets_the_tilted_face_head_on_then_lifts_straight_up():
+    scenario = load_scenario("suction_cell")
+    planner = MotionPlanner(scenario)
+    source = scenario.workspace.bins[0]
+    p = np.array([*source.center_xy, scenario.workspace.table_height + 0.06])
+    tilt = np.deg2rad(39.0)
+    n = np.array([np.sin(tilt) * np.cos(0.5), np.sin(tilt) * np.sin(0.5), np.cos(tilt)])
+    plan = planner.plan(PrimitiveRequest("pick", tuple(p), 0.0, normal_W=tuple(n)), planner.home_q)
+    move, descend = plan.phases
+    assert descend.until == "sealed"
+    for t in (0.0, descend.trajectory.end_time()):
+        X_WT = planner.tool_pose(descend.trajectory.value(t).ravel())
+        np.testing.assert_allclose(X_WT.rotation().col(2), -n, atol=0.01)  # the cup faces the face
+    start = planner.tool_pose(descend.trajectory.value(0.0).ravel()).translation()
+    end = planner.tool_pose(descend.trajectory.value(descend.trajectory.end_time()).ravel()).translation()
+    np.testing.assert_allclose(start, p + planning.PRE_HEIGHT * n, atol=1e-3)
+    np.testing.assert_allclose(end, p - 0.02 * n, atol=1e-3)
+    q_sealed = descend.trajectory.value(0.5 * descend.trajectory.end_time()).ravel()
+    lift = descend.then(q_sealed).trajectory
+    X_0, X_1 = (planner.tool_pose(lift.value(t).ravel()) for t in (0.0, lift.end_time()))
+    np.testing.assert_allclose(X_1.translation() - X_0.translation(), [0, 0, planning.PRE_HEIGHT], atol=1e-3)
+    np.testing.assert_allclose(X_1.rotation().matrix(), X_0.rotation().matrix(), atol=0.02)
+    with pytest.raises(PlanningError, match="normal_W must be a unit vector with positive z"):
+        planner.plan(PrimitiveRequest("pick", tuple(p), 0.0, normal_W=(0.0, 0.0, 2.0)), planner.home_q)

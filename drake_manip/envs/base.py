@@ -342,7 +342,8 @@ class PrimitiveEnv(gym.Env):
                 depth, workspace, primitive, row, col, theta):
             status, message, grasped, removed = "skipped", "nothing within reach in the heightmap", False, None
         else:
-            status, message, grasped, removed = self._run(primitive, p_W, theta, p_WO_before)
+            options = self._request_options(primitive, depth, workspace, row, col)
+            status, message, grasped, removed = self._run(primitive, p_W, theta, p_WO_before, **options)
         p_WO_after = self._positions()
         held_after = self._held()
         lifted = removed if self.removes_picked else self._lifted(primitive, held_after, p_WO_before, p_WO_after)
@@ -356,10 +357,18 @@ class PrimitiveEnv(gym.Env):
         return next((i for i in held if primitive == "pick" and object_lifted(p_WO_before[i, 2], p_WO_now[i, 2])),
                     None)
 
-    def _run(self, primitive: str, p_W, theta: float, p_WO_before: np.ndarray) -> tuple[str, str, bool, int | None]:
-        """Simulate the primitive and the way home, each `recoverable`: (planner status, message,
-        grasped, the object removed after its lift when `removes_picked`). If a retry fails too,
-        the scene is back to before the step, whose status says so."""
+    def _request_options(self, primitive: str, depth: np.ndarray, workspace: Workspace, row: int,
+                         col: int) -> dict:
+        """Keyword arguments of the primitive's request (`run_primitive`) beyond its point and θ,
+        from what `depth` shows at (row, col); by default none."""
+        return {}
+
+    def _run(self, primitive: str, p_W, theta: float, p_WO_before: np.ndarray,
+             **options) -> tuple[str, str, bool, int | None]:
+        """Simulate the primitive (its request given `options`) and the way home, each
+        `recoverable`: (planner status, message, grasped, the object removed after its lift when
+        `removes_picked`). If a retry fails too, the scene is back to before the step, whose status
+        says so."""
         in_play, ejected = self._in_play.copy(), self._ejected
         removed = None
         before = Snapshot(self.station, self.simulator)
@@ -371,7 +380,7 @@ class PrimitiveEnv(gym.Env):
         try:
             step = functools.partial(run_recoverable, self.station, self.simulator, recoveries=self._recoveries,
                                      after_advance=self._park_ejected, on_restore=restored)
-            result = step(primitive, p_W, theta).result
+            result = step(primitive, p_W, theta, **options).result
             status, message, grasped = result.status, result.message, bool(result.grasped)
             if self.removes_picked and grasped:
                 removed = self._lifted(primitive, self._held(), p_WO_before, self._positions())

@@ -11,6 +11,11 @@ observation moves to the new source: `info["bins_swapped"]` marks that step. The
 after `transfers` swaps; it ends early ("objects_lost") if both bins are empty. Progress P is the
 cleared fraction of the source bin's floor (walls masked out); a place succeeds when the object it
 let go lies in the destination bin.
+
+A pick meets the surface head-on: its request carries the normal of the plane fitted to the
+heightmap around the pixel (`surface_normal`), and the cup approaches along it where the face is
+tilted by more than MIN_APPROACH_TILT, since the cup seals only within its 25° seal cone (a box
+lying tilted at 39° against another had been unpickable from above).
 """
 
 from __future__ import annotations
@@ -23,6 +28,45 @@ from drake_manip.scenario import BinConfig, Scenario
 from drake_manip.success import object_in_bin
 
 WALL_MARGIN = 0.01  # m: heightmap cells this close to a bin wall are left out of progress
+#: rad: faces tilted less than this are picked straight down; steeper ones along their normal,
+#: tilted at most MAX_APPROACH_TILT (beyond it the arm would reach in sideways).
+MIN_APPROACH_TILT = np.deg2rad(10.0)
+MAX_APPROACH_TILT = np.deg2rad(60.0)
+NORMAL_RADIUS = 0.015  # m: the plane is fitted over the cells within the cup's radius
+NORMAL_STEP = 0.015    # m: cells this much higher or lower than the pixel's belong to another surface
+
+
+def surface_normal(depth: np.ndarray, resolution: float, row: int, col: int, *, radius: float = NORMAL_RADIUS,
+                   step: float = NORMAL_STEP) -> np.ndarray:
+    """Unit normal n_W (z up) of the plane fitted by least squares to the heightmap cells within
+    `radius` of (row, col) whose heights lie within `step` of its own; +z where fewer than three
+    finite cells qualify. Heightmap rows run along world +y and columns along +x."""
+    depth = np.asarray(depth, dtype=float)
+    if not (0 <= row < depth.shape[0] and 0 <= col < depth.shape[1]):
+        raise ValueError(f"pixel ({row}, {col}) lies outside the {depth.shape} heightmap")
+    r = max(1, int(round(radius / resolution)))
+    r0, r1, c0, c1 = max(0, row - r), min(depth.shape[0], row + r + 1), max(0, col - r), min(depth.shape[1], col + r + 1)
+    d_row, d_col = np.mgrid[r0 - row:r1 - row, c0 - col:c1 - col]
+    z = depth[r0:r1, c0:c1]
+    use = (d_row**2 + d_col**2 <= r * r) & np.isfinite(z) & (np.abs(z - depth[row, col]) <= step)
+    if np.count_nonzero(use) < 3:
+        return np.array([0.0, 0.0, 1.0])
+    A = np.column_stack((d_col[use] * resolution, d_row[use] * resolution, np.ones(np.count_nonzero(use))))
+    (a, b, _), *_ = np.linalg.lstsq(A, z[use], rcond=None)
+    n = np.array([-a, -b, 1.0])
+    return n / np.linalg.norm(n)
+
+
+def approach_normal(n_W: np.ndarray) -> np.ndarray | None:
+    """The normal a suction pick approaches along: None (straight down) below MIN_APPROACH_TILT,
+    else `n_W` turned back to at most MAX_APPROACH_TILT from vertical."""
+    tilt = float(np.arccos(np.clip(n_W[2], -1.0, 1.0)))
+    if tilt < MIN_APPROACH_TILT:
+        return None
+    if tilt <= MAX_APPROACH_TILT:
+        return np.asarray(n_W, dtype=float)
+    horizontal = np.asarray(n_W[:2], dtype=float) / np.linalg.norm(n_W[:2])
+    return np.array([*(np.sin(MAX_APPROACH_TILT) * horizontal), np.cos(MAX_APPROACH_TILT)])
 
 
 def interior_mask(workspace: Workspace, bin_cfg: BinConfig, margin: float = WALL_MARGIN) -> np.ndarray:
@@ -85,6 +129,13 @@ class SuctionBinPicking(PrimitiveEnv):
 
     def _action_workspace(self, primitive: str) -> Workspace:
         return self.bin_workspaces[1 - self._source] if primitive == "place" else self.obs_workspace
+
+    def _request_options(self, primitive: str, depth: np.ndarray, workspace: Workspace, row: int,
+                         col: int) -> dict:
+        """A pick approaches along the surface normal where the face is tilted (module docstring)."""
+        if primitive != "pick":
+            return {}
+        return {"normal_W": approach_normal(surface_normal(depth, workspace.resolution, row, col))}
 
     def _place_success(self, t: Transition, depth_before: np.ndarray, depth_after: np.ndarray) -> bool:
         table = self.station.scenario.workspace.table_height

@@ -36,3 +36,19 @@ def test_pick_from_source_then_place_in_destination_swaps_the_bins():
     assert np.count_nonzero(obs["depth"][floor] > FREE_HEIGHT) > 50  # seen in the new source
     assert terminated and not truncated and info["done_reason"] == "task_done"
     env.close()
+
+
+def test_the_surface_normal_of_a_tilted_face_and_the_approach_it_gives():
+    from drake_manip.envs.suction import MAX_APPROACH_TILT, approach_normal, surface_normal
+
+    rows, cols = np.mgrid[0:60, 0:60]
+    resolution, slope = 0.002, np.tan(np.deg2rad(39.0))
+    depth = 0.05 + slope * (cols - 30) * resolution  # rises along +x (columns) at 39°
+    depth[:, :10] = 0.0  # the bin floor beside the face is another surface, left out of the fit
+    n = surface_normal(depth, resolution, 30, 30)
+    assert np.allclose(n, [-np.sin(np.deg2rad(39.0)), 0.0, np.cos(np.deg2rad(39.0))], atol=1e-6)
+    assert np.allclose(approach_normal(n), n)
+    flat = surface_normal(np.full((60, 60), 0.05), resolution, 30, 30)
+    assert np.allclose(flat, [0, 0, 1]) and approach_normal(flat) is None
+    steep = approach_normal(np.array([np.sin(1.4), 0.0, np.cos(1.4)]))
+    assert np.isclose(np.arccos(steep[2]), MAX_APPROACH_TILT) and steep[0] > 0
