@@ -2,7 +2,11 @@
 # start in the source bin (bins[0]) and go to the destination bin (bins[1]).
 name: suction_cell
 # initial_q: the arm parked behind its base (-x), out of the camera's view; `home` returns here.
-arm: {model: ur10, initial_q: [2.8648, -1.698, 2.0404, -1.9133, -1.5708, 1.294]}
+# keyframe_seed: the tool 35 cm over the middle of the cell, elbow up; solved from the parked pose
+# instead, IK put the destination bin's pre-poses on a branch reaching back over the shoulder, and
+# the sweep there ran the arm into the cell (blocked at joint 2).
+arm: {model: ur10, initial_q: [2.8648, -1.698, 2.0404, -1.9133, -1.5708, 1.294],
+      keyframe_seed: [-0.235, -1.534, 1.846, -1.875, -1.573, -0.231]}
 end_effector:
   type: suction
   cup_radius: 0.015

@@ -52,3 +52,30 @@ def test_the_surface_normal_of_a_tilted_face_and_the_approach_it_gives():
     assert np.allclose(flat, [0, 0, 1]) and approach_normal(flat) is None
     steep = approach_normal(np.array([np.sin(1.4), 0.0, np.cos(1.4)]))
     assert np.isclose(np.arccos(steep[2]), MAX_APPROACH_TILT) and steep[0] > 0
+
+
+def test_an_object_in_the_destination_bin_is_picked_from_the_parked_arm():
+    """Solved from the parked pose, IK put the destination bin's pre-poses on a branch reaching back
+    over the shoulder, and the move there ended blocked; the cell's keyframe seed keeps them elbow up."""
+    from pydrake.math import RigidTransform
+
+    from drake_manip import objects
+
+    env = SuctionBinPicking(1, transfers=1)
+    env.reset(seed=0)
+    destination = env.bins[1]
+    plant = env.station.plant
+    plant_context = plant.GetMyMutableContextFromRoot(env.simulator.get_mutable_context())
+    body = objects.object_body(plant, env.station.object_instances[0])
+    z_floor = env.station.scenario.workspace.table_height
+    plant.SetFreeBodyPose(plant_context, body, RigidTransform([*destination.center_xy, z_floor + 0.1]))
+    objects.settle(env.simulator, plant, env.station.object_instances)
+    p_WO = body.EvalPoseInWorld(plant_context).translation()
+    workspace = env.bin_workspaces[1]
+    row, col = (int(v) for v in workspace.cell_of(p_WO))
+    env._source, env.obs_workspace = 1, workspace  # as after a swap: picks come from the destination bin
+    env._observe()
+    _, _, _, _, info = env.step([PICK, row, col, 0])
+    assert info["planner_status"] == "done", info["planner_message"]
+    assert info["success"] and info["objects_held"] == [env.station.objects[0].name]
+    env.close()
