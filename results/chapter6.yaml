@@ -93,17 +93,15 @@ tables:
     dissertation_heading: dissertation (pick success, real robot)
     note: >
       PAC-RoManNet trained 2,000 iterations on the UR10 two-bin cell. Target: pick success >= 96 %.
-      Not reachable in today's cell: a policy that sees the ground truth (`python tools/suction_oracle.py
-      --episodes 3`, 10 household items, 2026-12-24) picked 29 of 62 times (47 %; boxes 6 of 17,
-      cylinders 14 of 35, spheres 9 of 10) and placed 19 of 29 (66 %); each episode finished its
-      first transfer and then ended on 10 failed picks in a row. With picks along the surface normal
-      of tilted faces (since 2026-12-24; the cup seals only within 25°) it picked 31 of 62 and placed
-      21 of 31, and every episode still stalled after its first transfer. What stalls it: the free
-      move from the parked arm to above the object ends blocked (the planner reports the arm 0.2-1.5 rad
-      from its path at joint 2 or 4; the move is a joint-space cubic with no collision check), so the
-      pick never reaches the object, and a pre-pose 35 cm high instead of 15 failed alike. The cell
-      needs collision-free free moves (a via pose over the cell) first. A first PAC-RoManNet run on 30 items
-      (`train_romannet.py --task suction --network pac --num-objects 30 --seed 0`) was stopped at
+      The cell's ceiling, a policy that sees the ground truth (`python tools/suction_oracle.py
+      --episodes 3`, 10 household items, 2 transfers): since 5711e0c 56 of 56 picks (100 %) and 51 of
+      56 places (91 %), 3 of 3 episodes done. Before, 29 of 62 picks and 19 of 29 places, and every
+      episode stalled after its first transfer: solved from the parked pose, IK put the destination
+      bin's pre-poses on a branch reaching back over the shoulder and the free move there ended
+      blocked (joint 2); the cell now seeds its keyframes over the cell, elbow up. Picks along the
+      surface normal of tilted faces (the cup seals within 25°) count too: with the seed but straight
+      down, 55 of 60 picks (91.7 %) and 49 of 55 places. A first PAC-RoManNet run on 30 items
+      (`train_romannet.py --task suction --network pac --num-objects 30 --seed 0`), on the cell before these fixes, was stopped at
       iteration 800 at 25-31 % pick success per 100 iterations, no episode completed.
     rows:
       - label: PAC-RoManNet, training items
