@@ -103,12 +103,22 @@ tables:
       down, 55 of 60 picks (91.7 %) and 49 of 55 places. A first PAC-RoManNet run on 30 items
       (`train_romannet.py --task suction --network pac --num-objects 30 --seed 0`), on the cell before these fixes, was stopped at
       iteration 800 at 25-31 % pick success per 100 iterations, no episode completed.
+      On the fixed cell (5711e0c), PAC-RoManNet trained 2,000 iterations on 30 items
+      (`train_romannet.py --task suction --network pac --num-objects 30 --seed 0 --iterations 2000`;
+      58 minutes; pick success 34.8 % over its first 500 iterations, 60.8 % over its last 500; 1 of
+      30 training episodes completed) and tested greedily, 30 runs of 10 items and 2 transfers
+      (`evaluate_romannet.py --weights drake_manip/models/pretrained/romannet_suction_pac.safetensors
+      --task suction --runs 30 --seed S`): pick success over all runs' picks 46.8 % (310 of 662) on the training
+      items and 51.9 % (362 of 697) on held-out ones, against the target's 96 %: missed. The column below
+      counts the completed runs' picks only, the dissertation's rule for clutter.
     rows:
-      - label: PAC-RoManNet, training items
-        files: []
+      - label: PAC-RoManNet (`romannet_suction_pac`, 2,000 iterations), training items (--seed 0)
+        files: [results/romannet_suction/test_training_items.json]
+        expect: {task: suction, seed: 0}
         dissertation: 96 % (seen)
-      - label: PAC-RoManNet, held-out items
-        files: []
+      - label: PAC-RoManNet (the same), held-out items (--seed 1)
+        files: [results/romannet_suction/test_heldout_items.json]
+        expect: {task: suction, seed: 1}
         dissertation: 93 % (unseen)
 
   - id: "Figure 6.11a"
