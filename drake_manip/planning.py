@@ -396,17 +396,19 @@ class MotionPlanner:
 
     def _plan_suction_pick(self, p, theta, q_now):
         if self._normal is not None:
-            return self._plan_suction_pick_facing(p, theta, q_now, self._normal)
-        target = np.array([p[0], p[1], max(p[2] - 0.02, self._z_table + TABLE_CLEARANCE)])
-        above = np.array([p[0], p[1], p[2] + self._pre_height])
-        q_above = self._reach(above, theta, q_now, "suction pre-pose")
-        _, down = self._chain(q_above, above, target, "suction approach")
+            q_above, down = self._suction_approach_facing(p, theta, q_now, self._normal)
+        else:
+            target = np.array([p[0], p[1], max(p[2] - 0.02, self._z_table + TABLE_CLEARANCE)])
+            above = np.array([p[0], p[1], p[2] + self._pre_height])
+            q_above = self._reach(above, theta, q_now, "suction pre-pose")
+            _, down = self._chain(q_above, above, target, "suction approach")
         return [Phase(self.joint_move(q_now, q_above), 0.0, "move above"),
                 Phase(down, 1.0, "descend until sealed", until="sealed", then=self._suction_lift)]
 
-    def _plan_suction_pick_facing(self, p, theta, q_now, normal):
-        """A suction pick along the surface normal: the cup tilted to face it, from `pre_height`
-        out along it to 2 cm into the surface (stopping where it seals), then straight up."""
+    def _suction_approach_facing(self, p, theta, q_now, normal):
+        """(pre-pose q, approach path) of a suction pick along the surface normal: the cup tilted
+        to face it, from `pre_height` out along it to 2 cm into the surface (the descent stops
+        where it seals; `_suction_lift` then goes straight up)."""
         p = np.asarray(p, dtype=float)
         above, target = p + self._pre_height * normal, p - 0.02 * normal
         target[2] = max(target[2], self._z_table + TABLE_CLEARANCE)
@@ -420,8 +422,7 @@ class MotionPlanner:
             raise PlanningError(f"suction pre-pose: no IK solution for the tool at {np.round(above, 3).tolist()} "
                                 f"facing the normal {np.round(normal, 3).tolist()}")
         _, down = self._chain(q_above, above, target, "suction approach", R_WT)
-        return [Phase(self.joint_move(q_now, q_above), 0.0, "move above"),
-                Phase(down, 1.0, "descend until sealed", until="sealed", then=self._suction_lift)]
+        return q_above, down
 
     def _suction_lift(self, q_stop):
         """The lift from where the cup sealed: `pre_height` straight up, a tilted cup held as it is."""
@@ -430,7 +431,6 @@ class MotionPlanner:
         R_WT = X_WT.rotation() if self._normal is not None else None
         _, up = self._chain(q_stop, p_stop, p_stop + [0, 0, self._pre_height], "suction lift", R_WT)
         return Phase(up, 1.0, "lift")
-
 
     def _plan_place(self, p, theta, q_now):
         ee = self.scenario.end_effector

@@ -299,9 +299,9 @@ class Trainer:
         if since is None or added > since:
             name = f"replay-{added:06d}.npz"  # unique: named by the transitions it ends at
             self.replay.save(self.out / name, since=since)
-            whole = since is None or added - since >= capacity
-            # A part is kept while a slot it wrote has not been written again.
-            self._replay_parts = [] if whole else [(n, end) for n, end in self._replay_parts if end + capacity > added]
+            # A part is kept while a slot it wrote has not been written again (none is, once the
+            # new file holds the whole buffer).
+            self._replay_parts = [(n, end) for n, end in self._replay_parts if end + capacity > added]
             self._replay_parts.append((name, added))
         names = [n for n, _ in self._replay_parts]
         path = save_checkpoint(self.out / CHECKPOINT, {**self.state_dict(), "replay_files": names,
