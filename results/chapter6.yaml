@@ -94,8 +94,8 @@ tables:
     note: >
       PAC-RoManNet trained 2,000 iterations on the UR10 two-bin cell. Target: pick success >= 96 %.
       The cell's ceiling, a policy that sees the ground truth (`python tools/suction_oracle.py
-      --episodes 3`, 10 household items, 2 transfers): since 5711e0c 56 of 56 picks (100 %) and 51 of
-      56 places (91 %), 3 of 3 episodes done. Before, 29 of 62 picks and 19 of 29 places, and every
+      --episodes 3 --out results/romannet_suction/suction_oracle_3episodes.json`, 10 household items,
+      2 transfers): since 5711e0c 56 of 56 picks (100 %) and 51 of 56 places (91 %), 3 of 3 episodes done. Before, 29 of 62 picks and 19 of 29 places, and every
       episode stalled after its first transfer: solved from the parked pose, IK put the destination
       bin's pre-poses on a branch reaching back over the shoulder and the free move there ended
       blocked (joint 2); the cell now seeds its keyframes over the cell, elbow up. Picks along the

@@ -7,13 +7,15 @@ ordinary actions (the evaluation's episode seeds). Every step prints the primiti
 its success and the outcome; the end prints pick and place success, completed episodes and why
 the others ended.
 
-    python tools/suction_oracle.py [--episodes 3] [--num-objects 10] [--seed 0]
+    python tools/suction_oracle.py [--episodes 3] [--num-objects 10] [--seed 0] [--out FILE.json]
 """
 
 from __future__ import annotations
 
 import argparse
+import json
 from collections import Counter
+from pathlib import Path
 
 import numpy as np
 
@@ -50,12 +52,16 @@ def main(argv=None) -> dict:
     p.add_argument("--episodes", type=int, default=3, help="episodes (default 3)")
     p.add_argument("--num-objects", type=int, default=10, help="household objects (default 10)")
     p.add_argument("--seed", type=int, default=0, help="seeds the objects and the episodes (default 0)")
+    p.add_argument("--out", type=Path, help="also write the summary and every step's outcome as JSON here")
     args = p.parse_args(argv)
+    if args.out is not None and args.out.exists():
+        p.error(f"{args.out} exists; give another --out")
     if args.episodes < 1 or args.num_objects < 1:
         p.error("--episodes and --num-objects must be positive")
     env = make_task_env("suction", num_objects=args.num_objects, object_seed=args.seed)
     tally = {"pick": [], "place": []}
     endings = Counter()
+    steps = []
     try:
         for episode in range(args.episodes):
             env.reset(seed=episode_seed(args.seed, episode, EVAL_STREAM))
@@ -68,6 +74,8 @@ def main(argv=None) -> dict:
                     (action, target), name = pick_action(env), "pick"
                 _, _, terminated, truncated, info = env.step(action)
                 tally[name].append(bool(info["success"]))
+                steps.append({"episode": episode, "primitive": name, "object": env.station.objects[target].name,
+                              "success": bool(info["success"]), "bins_swapped": bool(info.get("bins_swapped"))})
                 print(f"episode {episode} {name} object {target} ({env.station.objects[target].name}): "
                       f"{'ok' if info['success'] else 'failed'}"
                       f"{' (bins swapped)' if info.get('bins_swapped') else ''}", flush=True)
@@ -81,7 +89,12 @@ def main(argv=None) -> dict:
     for k, (ok, n) in summary.items():
         print(f"{k}: {ok}/{n} ({100 * ok / max(n, 1):.1f} %)")
     print("endings:", dict(endings))
-    return {"summary": summary, "endings": dict(endings)}
+    result = {"summary": summary, "endings": dict(endings)}
+    if args.out is not None:
+        args.out.parent.mkdir(parents=True, exist_ok=True)
+        args.out.write_text(json.dumps({"episodes": args.episodes, "num_objects": args.num_objects, "seed": args.seed,
+                                        **result, "steps": steps}, indent=1))
+    return result
 
 
 if __name__ == "__main__":

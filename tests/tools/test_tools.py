@@ -61,8 +61,14 @@ def test_stacking_oracle_stacks_two_cubes(script, capsys):
     assert "1/1 episodes completed (goal height 2)" in out
 
 
-def test_suction_oracle_moves_one_object_to_the_other_bin(script, capsys):
-    result = script("tools/suction_oracle.py").main(["--episodes", "1", "--num-objects", "1"])
+def test_suction_oracle_moves_one_object_to_the_other_bin(script, capsys, tmp_path):
+    written = tmp_path / "oracle.json"
+    result = script("tools/suction_oracle.py").main(["--episodes", "1", "--num-objects", "1", "--out", str(written)])
     out = capsys.readouterr().out
     assert result["summary"]["pick"][0] >= 1 and result["summary"]["place"][0] >= 1, out
     assert "(bins swapped)" in out
+    kept = json.loads(written.read_text())
+    assert kept["summary"] == {k: list(v) for k, v in result["summary"].items()}
+    assert any(step["bins_swapped"] for step in kept["steps"])
+    with pytest.raises(SystemExit):
+        script("tools/suction_oracle.py").main(["--episodes", "1", "--out", str(written)])  # never overwritten
