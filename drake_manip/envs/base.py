@@ -329,6 +329,11 @@ class PrimitiveEnv(gym.Env):
         """The heightmap workspace an action's (row, col) refers to: the observed one by default."""
         return self.obs_workspace
 
+    def candidate_region(self, primitive: str) -> np.ndarray | None:
+        """H×W bool of the cells where the learner's actions of `primitive` are worth trying, beyond
+        what the heightmap says (e.g. inside a bin, off its walls); None, the default: anywhere."""
+        return None
+
     # ---- shared machinery -------------------------------------------------------------------
     def _execute(self, primitive: str, row: int, col: int, k: int) -> Transition:
         """Turn the action into a world pose, run it (or skip it) and send the arm home."""

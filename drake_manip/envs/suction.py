@@ -12,10 +12,14 @@ after `transfers` swaps; it ends early ("objects_lost") if both bins are empty. 
 cleared fraction of the source bin's floor (walls masked out); a place succeeds when the object it
 let go lies in the destination bin.
 
-A pick meets the surface head-on: its request carries the normal of the plane fitted to the
-heightmap around the pixel (`surface_normal`), and the cup approaches along it where the face is
-tilted by more than MIN_APPROACH_TILT, since the cup seals only within its 25° seal cone (a box
-lying tilted at 39° against another had been unpickable from above).
+A pick on a tilted face comes in tilted: its request carries the normal of the plane fitted to
+the heightmap around the pixel (`surface_normal`) turned towards vertical as far as the cup's seal
+cone allows (`approach_normal`), since the cup seals only within that cone (a box lying tilted at
+39° against another had been unpickable from above) and an arm reaching in steeply is often
+blocked by its own links or the bin (24 of 31 failed greedy picks on faces tilted 44-61°).
+
+The learner's candidates stay inside the bins (`candidate_region`): picks over a bin's floor, not
+on its walls' rims, and places far enough from the walls that the released object lands inside.
 """
 
 from __future__ import annotations
@@ -27,10 +31,11 @@ from drake_manip.envs.base import ACTIONS_PER_OBJECT, PrimitiveEnv, Transition, 
 from drake_manip.scenario import BinConfig, Scenario
 from drake_manip.success import object_in_bin
 
-WALL_MARGIN = 0.01  # m: heightmap cells this close to a bin wall are left out of progress
-#: rad: faces tilted less than this are picked straight down; steeper ones along their normal,
-#: tilted at most MAX_APPROACH_TILT (beyond it the arm would reach in sideways).
-MIN_APPROACH_TILT = np.deg2rad(10.0)
+WALL_MARGIN = 0.01  # m: heightmap cells this close to a bin wall are left out of progress and picks
+PLACE_MARGIN = 0.04  # m: places keep this far from the walls, about half a household item's footprint
+#: rad: an approach stops this far inside the seal cone (the fitted normal is a few degrees off).
+SEAL_MARGIN = np.deg2rad(5.0)
+#: rad: the steepest approach (beyond it the arm would reach in sideways).
 MAX_APPROACH_TILT = np.deg2rad(60.0)
 NORMAL_RADIUS = 0.015  # m: the plane is fitted over the cells within the cup's radius
 NORMAL_STEP = 0.015    # m: cells this much higher or lower than the pixel's belong to another surface
@@ -57,16 +62,17 @@ def surface_normal(depth: np.ndarray, resolution: float, row: int, col: int, *, 
     return n / np.linalg.norm(n)
 
 
-def approach_normal(n_W: np.ndarray) -> np.ndarray | None:
-    """The normal a suction pick approaches along: None (straight down) below MIN_APPROACH_TILT,
-    else `n_W` turned back to at most MAX_APPROACH_TILT from vertical."""
+def approach_normal(n_W: np.ndarray, seal_angle: float) -> np.ndarray | None:
+    """The direction a suction pick approaches along, for a face of unit normal `n_W` and a cup
+    that seals within `seal_angle` (rad) of the normal: None (straight down) where that cone, less
+    SEAL_MARGIN, reaches vertical; else tilted towards the normal only as far as the cone needs,
+    at most MAX_APPROACH_TILT."""
     tilt = float(np.arccos(np.clip(n_W[2], -1.0, 1.0)))
-    if tilt < MIN_APPROACH_TILT:
+    needed = min(tilt - (seal_angle - SEAL_MARGIN), MAX_APPROACH_TILT)
+    if needed <= 0:
         return None
-    if tilt <= MAX_APPROACH_TILT:
-        return np.asarray(n_W, dtype=float)
     horizontal = np.asarray(n_W[:2], dtype=float) / np.linalg.norm(n_W[:2])
-    return np.array([*(np.sin(MAX_APPROACH_TILT) * horizontal), np.cos(MAX_APPROACH_TILT)])
+    return np.array([*(np.sin(needed) * horizontal), np.cos(needed)])
 
 
 def interior_mask(workspace: Workspace, bin_cfg: BinConfig, margin: float = WALL_MARGIN) -> np.ndarray:
@@ -135,7 +141,15 @@ class SuctionBinPicking(PrimitiveEnv):
         """A pick approaches along the surface normal where the face is tilted (module docstring)."""
         if primitive != "pick":
             return {}
-        return {"normal_W": approach_normal(surface_normal(depth, workspace.resolution, row, col))}
+        seal_angle = np.deg2rad(self.station.scenario.end_effector.seal_angle_deg)
+        return {"normal_W": approach_normal(surface_normal(depth, workspace.resolution, row, col), seal_angle)}
+
+    def candidate_region(self, primitive: str) -> np.ndarray:
+        """Picks (and pushes) over the source bin's floor, places PLACE_MARGIN inside the
+        destination's walls (module docstring)."""
+        if primitive == "place":
+            return interior_mask(self.bin_workspaces[1 - self._source], self.destination_bin, PLACE_MARGIN)
+        return self._interiors[self._source]
 
     def _place_success(self, t: Transition, depth_before: np.ndarray, depth_after: np.ndarray) -> bool:
         table = self.station.scenario.workspace.table_height

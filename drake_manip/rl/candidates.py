@@ -1,6 +1,6 @@
 """The actions RoManNet chooses among, greedy and explored alike, and those a test run leaves out.
 
-Candidates (:func:`candidate_mask`): holding
+Candidates (:func:`candidate_mask`, within the env's `candidate_region` by :func:`env_candidates`): holding
 an object, only a place (on an occupied heightmap cell where the env's `place_on_objects` says a
 place is useful only on an object, as in stacking); otherwise a pick on an occupied heightmap
 cell (at least the env's `candidate_inset` inside an object, for stacking) or a push starting on
@@ -52,9 +52,16 @@ def candidate_mask(depth: np.ndarray, holding: bool, resolution: float, place_on
 
 
 def env_candidates(env: PrimitiveEnv, obs: dict, info: dict) -> np.ndarray:
-    """:func:`candidate_mask` of an observation of `env` and the info that came with it."""
-    return candidate_mask(obs["depth"], bool(info["objects_held"]), env.obs_workspace.resolution, env.place_on_objects,
+    """:func:`candidate_mask` of an observation of `env` and the info that came with it, within
+    the env's `candidate_region` of each primitive (the whole region where that leaves none of a
+    primitive the mask allowed: nothing left to pick on the floor, say)."""
+    mask = candidate_mask(obs["depth"], bool(info["objects_held"]), env.obs_workspace.resolution, env.place_on_objects,
                           env.candidate_inset)
+    for p, primitive in enumerate(PRIMITIVES):
+        region = env.candidate_region(primitive)
+        if region is not None and mask[p].any():
+            mask[p] = (mask[p] & region) if (mask[p] & region).any() else region
+    return mask
 
 
 def failed_action_mask(shape: tuple[int, int], failed: list[tuple[int, int, int]], radius: int) -> np.ndarray:

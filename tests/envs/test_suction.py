@@ -39,7 +39,7 @@ def test_pick_from_source_then_place_in_destination_swaps_the_bins():
 
 
 def test_the_surface_normal_of_a_tilted_face_and_the_approach_it_gives():
-    from drake_manip.envs.suction import MAX_APPROACH_TILT, approach_normal, surface_normal
+    from drake_manip.envs.suction import MAX_APPROACH_TILT, SEAL_MARGIN, approach_normal, surface_normal
 
     rows, cols = np.mgrid[0:60, 0:60]
     resolution, slope = 0.002, np.tan(np.deg2rad(39.0))
@@ -47,11 +47,34 @@ def test_the_surface_normal_of_a_tilted_face_and_the_approach_it_gives():
     depth[:, :10] = 0.0  # the bin floor beside the face is another surface, left out of the fit
     n = surface_normal(depth, resolution, 30, 30)
     assert np.allclose(n, [-np.sin(np.deg2rad(39.0)), 0.0, np.cos(np.deg2rad(39.0))], atol=1e-6)
-    assert np.allclose(approach_normal(n), n)
+    seal = np.deg2rad(25.0)
+    approach = approach_normal(n, seal)  # tilted towards the face only as far as the seal cone needs
+    assert np.isclose(np.arccos(approach[2]), np.deg2rad(39.0) - (seal - SEAL_MARGIN)) and approach[0] < 0
+    assert np.degrees(np.arccos(np.dot(approach, n))) < 25.0
+    assert approach_normal(np.array([np.sin(0.3), 0.0, np.cos(0.3)]), seal) is None  # 17°: the cone reaches it
     flat = surface_normal(np.full((60, 60), 0.05), resolution, 30, 30)
-    assert np.allclose(flat, [0, 0, 1]) and approach_normal(flat) is None
-    steep = approach_normal(np.array([np.sin(1.4), 0.0, np.cos(1.4)]))
+    assert np.allclose(flat, [0, 0, 1]) and approach_normal(flat, seal) is None
+    steep = approach_normal(np.array([np.sin(1.4), 0.0, np.cos(1.4)]), seal)
     assert np.isclose(np.arccos(steep[2]), MAX_APPROACH_TILT) and steep[0] > 0
+
+
+def test_candidates_stay_off_the_walls_and_places_clear_of_them():
+    """The bins' walls are occupied cells of the heightmap: picks there seal on the rim and lift
+    nothing, and an object released beside a wall can land on it."""
+    from drake_manip.envs.suction import PLACE_MARGIN
+    from drake_manip.rl.candidates import env_candidates
+
+    env = SuctionBinPicking(3, transfers=1)
+    obs, info = env.reset(seed=0)
+    floor = interior_mask(env.obs_workspace, env.bins[0])
+    walls = (obs["depth"] > FREE_HEIGHT) & ~interior_mask(env.obs_workspace, env.bins[0], 0.0)
+    assert walls.sum() > 1000
+    picks = env_candidates(env, obs, info)[PICK]
+    assert picks.any() and not (picks & ~floor).any()
+    places = env_candidates(env, obs, {**info, "objects_held": ["held"]})[PLACE]
+    assert np.array_equal(places, interior_mask(env.bin_workspaces[1], env.bins[1], PLACE_MARGIN))
+    assert not places[:30].any() and places[40:180, 40:180].all()
+    env.close()
 
 
 def test_an_object_in_the_destination_bin_is_picked_from_the_parked_arm():
