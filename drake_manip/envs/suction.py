@@ -16,7 +16,7 @@ A pick on a tilted face comes in tilted: its request carries the normal of the p
 the heightmap around the pixel (`surface_normal`) turned towards vertical as far as the cup's seal
 cone allows (`approach_normal`), since the cup seals only within that cone (a box lying tilted at
 39° against another had been unpickable from above) and an arm reaching in steeply is often
-blocked by its own links or the bin (24 of 31 failed greedy picks on faces tilted 44-61°).
+blocked on the way down (20 of 36 failed greedy picks in two runs, on faces tilted 44-64°).
 
 The learner's candidates stay inside the bins (`candidate_region`): picks over a bin's floor, not
 on its walls' rims, and places far enough from the walls that the released object lands inside.
