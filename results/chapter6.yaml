@@ -109,8 +109,17 @@ tables:
       30 training episodes completed) and tested greedily, 30 runs of 10 items and 2 transfers
       (`evaluate_romannet.py --weights drake_manip/models/pretrained/romannet_suction_pac.safetensors
       --task suction --runs 30 --seed S`): pick success over all runs' picks 46.8 % (310 of 662) on the training
-      items and 51.9 % (362 of 697) on held-out ones, against the target's 96 %: missed. The column below
-      counts the completed runs' picks only, the dissertation's rule for clutter.
+      items and 51.9 % (362 of 697) on held-out ones, against the target's 96 %: missed. The same
+      weights on the cell of a8a5e80, whose candidates stay inside the bins (picks off the walls'
+      rims, places 4 cm clear of the walls) and whose tilted picks tilt only as far as the seal
+      cone needs, tested with `--avoid-repeated-failures` (a failed action on an unchanged
+      heightmap is not tried again): 19 of 30 held-out runs completed (5 before), places 75.4 % (355
+      of 471; 50.6 % before), picks 52.1 % over all runs' picks (471 of 904): the places were the
+      cell's, the picks are the policy's. The ground-truth policy on that cell picks 54 of 54
+      (`results/romannet_suction/suction_oracle_3episodes_a8a5e80.json`), so what is left is the
+      learned pick; the weights were trained on the cell before (a retrain on the new one is the
+      next step). The column below counts the completed runs' picks only, the dissertation's rule
+      for clutter.
     rows:
       - label: PAC-RoManNet (`romannet_suction_pac`, 2,000 iterations), training items (--seed 0)
         files: [results/romannet_suction/test_training_items.json]
@@ -119,6 +128,10 @@ tables:
       - label: PAC-RoManNet (the same), held-out items (--seed 1)
         files: [results/romannet_suction/test_heldout_items.json]
         expect: {task: suction, seed: 1}
+        dissertation: 93 % (unseen)
+      - label: the same weights on the cell of a8a5e80 (candidates inside the bins, lesser tilts), repeats avoided, held-out items (--seed 1)
+        files: [results/romannet_suction/test_heldout_items_a8a5e80_avoid_repeats.json]
+        expect: {task: suction, seed: 1, avoid_repeated_failures: true}
         dissertation: 93 % (unseen)
 
   - id: "Figure 6.11a"
