@@ -34,7 +34,7 @@ from drake_manip import assets
 from drake_manip.cache import cache_dir
 from drake_manip.cell import plant_config
 from drake_manip.objects import (
-    DENSITY_KG_M3, HYDROELASTIC_MARGIN_M, ObjectSpec, object_color, add_objects, hull_object, object_body,
+    DENSITY_KG_M3, HYDROELASTIC_MARGIN_M, MESH_SET, ObjectSpec, object_color, add_objects, hull_object, object_body,
 )
 from drake_manip.robots import offline_parser
 from drake_manip.scenario import PlantSettings, Scenario
@@ -74,11 +74,17 @@ class MeshFolder:
 
     @classmethod
     def of_scenario(cls, scenario: Scenario) -> MeshFolder:
-        """The mesh folder of a scenario whose objects.set is "meshes", checked against its gripper."""
+        """The mesh folder of a scenario whose objects.set is one of MESH_SETS ("meshes": its
+        meshes_dir; an installed set: the folder its module writes), checked against its gripper."""
         cfg, ee = scenario.objects, scenario.end_effector
-        density = cfg.density if cfg.density is not None else DENSITY_KG_M3["meshes"]
-        return cls(Path(cfg.meshes_dir), cfg.scale, density, ee.stroke if ee.type == "parallel_gripper" else None,
-                   scenario.plant)
+        if cfg.set == MESH_SET:
+            folder = Path(cfg.meshes_dir)
+        else:
+            from drake_manip import pybullet_objects  # imports this module
+
+            folder = pybullet_objects.folder()
+        density = cfg.density if cfg.density is not None else DENSITY_KG_M3[cfg.set]
+        return cls(folder, cfg.scale, density, ee.stroke if ee.type == "parallel_gripper" else None, scenario.plant)
 
     def objects(self, count: int, rng: np.random.Generator) -> list[ObjectSpec]:
         """:func:`mesh_objects` of this folder: what `objects.make_objects` returns for the meshes set

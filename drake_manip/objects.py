@@ -38,11 +38,15 @@ from drake_manip.robots import offline_parser
 
 OBJECT_SETS = ("toy_blocks", "cubes", "household", "adversarial")  # generated here
 MESH_SET = "meshes"  # the user's meshes of a folder (drake_manip.mesh_objects)
+INSTALLED_MESH_SETS = ("pybullet_objects",)  # meshes read from an installed package (drake_manip.pybullet_objects)
+MESH_SETS = (MESH_SET, *INSTALLED_MESH_SETS)  # the sets drake_manip.mesh_objects builds
+SET_NAMES = (*OBJECT_SETS, *MESH_SETS)
 TOY_BLOCK_KINDS = (
     "triangle", "arch", "polygon_slab", "flat_slab", "cube", "pillar", "half_cylinder", "cylinder",
 )
 BODY_NAME = "body"
-DENSITY_KG_M3 = {"toy_blocks": 650.0, "cubes": 650.0, "household": 500.0, "adversarial": 700.0, "meshes": 500.0}
+DENSITY_KG_M3 = {"toy_blocks": 650.0, "cubes": 650.0, "household": 500.0, "adversarial": 700.0, "meshes": 500.0,
+                 "pybullet_objects": 500.0}
 
 # Contact material shared by every object (and the drop box). SAP models dissipation with the
 # relaxation time (for point and hydroelastic contact alike); the lagged/similar approximations
@@ -431,15 +435,15 @@ def make_objects(object_set: str, count: int, rng: np.random.Generator, *,
 
     toy_blocks cycles through a random permutation of TOY_BLOCK_KINDS (so every kind appears once
     per 8 objects); adversarial draws one shape seed per object from `rng` and uses `difficulty`;
-    meshes needs `meshes`, a `mesh_objects.MeshFolder`, and cycles through its usable meshes.
+    the MESH_SETS need `meshes`, a `mesh_objects.MeshFolder`, and cycle through its usable meshes.
     """
-    if object_set not in (*OBJECT_SETS, MESH_SET):
-        raise ValueError(f"unknown object set {object_set!r}; valid sets: {', '.join((*OBJECT_SETS, MESH_SET))}")
+    if object_set not in SET_NAMES:
+        raise ValueError(f"unknown object set {object_set!r}; valid sets: {', '.join(SET_NAMES)}")
     if count <= 0:
         raise ValueError(f"count must be positive, got {count}")
-    if object_set == MESH_SET:
+    if object_set in MESH_SETS:
         if meshes is None:
-            raise ValueError("the meshes object set needs meshes=MeshFolder(folder, ...)")
+            raise ValueError(f"the {object_set} object set needs meshes=MeshFolder(folder, ...)")
         return meshes.objects(count, rng)
     density = DENSITY_KG_M3[object_set]
     order = rng.permutation(len(TOY_BLOCK_KINDS)) if object_set == "toy_blocks" else None

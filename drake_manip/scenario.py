@@ -166,7 +166,8 @@ class ObjectsConfig:
 
     The "meshes" set reads the mesh files of `meshes_dir` (relative to the working directory),
     their coordinates times `scale` in metres, at `density` kg/m^3 (None: the set's default);
-    see `drake_manip.mesh_objects`."""
+    see `drake_manip.mesh_objects`. The "pybullet_objects" set is built the same way from meshes of
+    the installed pybullet package, already in metres (`drake_manip.pybullet_objects`)."""
 
     set: str = "toy_blocks"
     count: int = 0
@@ -444,9 +445,9 @@ def validate(s: Scenario, source: str = "<scenario>") -> None:
     names = [b.name for b in bins]
     _require(len(set(names)) == len(names), source, "workspace.bins[*].name", "unique names", names)
     obj = s.objects
-    from drake_manip.objects import MESH_SET, OBJECT_SETS
+    from drake_manip.objects import SET_NAMES
 
-    _require(obj.set in (*OBJECT_SETS, MESH_SET), source, "objects.set", f"one of {(*OBJECT_SETS, MESH_SET)}", obj.set)
+    _require(obj.set in SET_NAMES, source, "objects.set", f"one of {SET_NAMES}", obj.set)
     _require(obj.count >= 0, source, "objects.count", "a count >= 0", obj.count)
     _require(0.0 <= obj.difficulty <= 1.0, source, "objects.difficulty", "a value in [0, 1]",
              obj.difficulty)

@@ -345,7 +345,7 @@ def build_station(scenario: Scenario, *, with_planner: bool = False, grasp_detec
     plant, scene_graph = AddMultibodyPlant(plant_config(scenario.plant), builder)
     arm, ee_instance, tool_frame, bins = add_cell_models(plant, scenario)
     cfg = scenario.objects
-    meshes = MeshFolder.of_scenario(scenario) if cfg.set == "meshes" else None
+    meshes = MeshFolder.of_scenario(scenario) if cfg.set in objects.MESH_SETS else None
     if object_specs is not None:
         specs = list(object_specs)
     else:

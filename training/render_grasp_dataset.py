@@ -12,7 +12,7 @@ import json
 import sys
 
 from drake_manip.datasets.synthetic import SPLITS, SyntheticConfig, generate_dataset
-from drake_manip.objects import OBJECT_SETS
+from drake_manip.objects import INSTALLED_MESH_SETS, OBJECT_SETS
 
 
 def parse_args(argv=None) -> argparse.Namespace:
@@ -32,7 +32,7 @@ def parse_args(argv=None) -> argparse.Namespace:
                    help="fraction of scenes whose labels are executed with the planner's pick")
     p.add_argument("--checks-per-scene", type=int, default=defaults.checks_per_scene,
                    help="labelled grasps executed in each checked scene")
-    p.add_argument("--object-set", choices=OBJECT_SETS, default=defaults.object_set)
+    p.add_argument("--object-set", choices=(*OBJECT_SETS, *INSTALLED_MESH_SETS), default=defaults.object_set)
     p.add_argument("--min-objects", type=int, default=defaults.min_objects)
     p.add_argument("--max-objects", type=int, default=defaults.max_objects)
     p.add_argument("--difficulty", type=float, default=defaults.difficulty, help="adversarial shape difficulty")

@@ -11,6 +11,7 @@ import numpy as np
 
 from drake_manip.cli import add_earlier_results_flags, nonnegative_float, positive_float, positive_int
 from drake_manip.models.weights import PRETRAINED_GRCONVNET
+from drake_manip.objects import INSTALLED_MESH_SETS, MESH_SET, MESH_SETS, OBJECT_SETS
 from drake_manip.parallel import TASKS_PER_WORKER, add_arguments, check_backend
 from drake_manip.protocols.grasping import POLICIES
 from drake_manip.scenario import load_scenario
@@ -30,8 +31,8 @@ def parser(description: str, *, objects: int, runs: int) -> argparse.ArgumentPar
     p.add_argument("--runs", type=positive_int, default=runs, help=f"runs (default {runs})")
     p.add_argument("--seed", type=int, default=0, help="base seed; run i uses seed + i")
     p.add_argument("--arm", choices=("ur5e", "baxter"), default="ur5e")
-    p.add_argument("--object-set", default="household",
-                   choices=("toy_blocks", "cubes", "household", "adversarial"))
+    p.add_argument("--object-set", default="household", choices=(*OBJECT_SETS, *INSTALLED_MESH_SETS),
+                   help="object set (default household; pybullet_objects needs pip install 'drake-manip[pybullet]')")
     p.add_argument("--objects-dir", type=Path, default=None, metavar="DIR",
                    help="use the meshes in DIR (OBJ, STL, PLY, DAE, GLB) instead of --object-set; "
                         "see docs/your_data.md")
@@ -155,7 +156,7 @@ def run_settings(args, objects_per_run: int, clutter: bool, out: Path) -> RunSet
     if settings.objects_max is not None and settings.objects_max < objects_per_run:
         raise SystemExit(f"--objects-max {settings.objects_max} is below --objects {objects_per_run}")
     scenario = protocol_scenario(settings, args.seed)
-    if meshes is not None:
+    if settings.object_set in MESH_SETS:
         check_mesh_folder(scenario)
     workspace, most = scenario.workspace, settings.objects_max or objects_per_run
     if most > workspace.capacity():
@@ -165,13 +166,14 @@ def run_settings(args, objects_per_run: int, clutter: bool, out: Path) -> RunSet
 
 
 def check_mesh_folder(scenario) -> None:
-    """Check, decompose and contact-check the scenario's meshes here, once, before any worker starts
-    (workers then read them from the cache); SystemExit naming a bad file or field."""
+    """Check, decompose and contact-check the scenario's meshes (its folder's or an installed set's)
+    here, once, before any worker starts (workers then read them from the cache); SystemExit naming
+    a bad file or field, or the missing package."""
     from drake_manip.mesh_objects import MeshFolder, MeshObjectError, prepare_folder
     from drake_manip.scenario import ScenarioError, validate
 
     try:
-        validate(scenario, "--objects-dir")
+        validate(scenario, "--objects-dir" if scenario.objects.set == MESH_SET else "--object-set")
         prepare_folder(MeshFolder.of_scenario(scenario))
     except (MeshObjectError, ScenarioError) as e:
         raise SystemExit(str(e)) from None
