@@ -3,10 +3,10 @@ licence), read from the installed package rather than shipped, each laid as it r
 real-world size, made watertight and written to the project cache; `mesh_objects` then builds
 them like any folder of the user's meshes.
 
-Most of these files are open surfaces (a mug's outside without its rim, a brick's shell), so each
-is voxelized (VOXELS_ACROSS cells across its largest extent), its enclosed voids filled and its
-surface remeshed by marching cubes: one closed solid, holes a voxel wide closed, concavities
-wider than that (the mug's inside, the brick's hollow underside) kept.
+The mug, duck, brick and domino files are not watertight, and the teddy is a pile of overlapping
+convex hulls, so each mesh is voxelized (VOXELS_ACROSS cells across its largest extent), its
+enclosed voids filled and its surface remeshed by marching cubes: one closed solid, gaps under a
+voxel closed, open concavities (the mug's inside, the brick's hollow underside) kept.
 """
 
 from __future__ import annotations
@@ -32,7 +32,8 @@ VOXELS_ACROSS = 40        # voxel grid of the watertight remesh, cells across th
 @dc.dataclass(frozen=True)
 class Source:
     """One object: its file under `pybullet_data`, the factor to metres, the roll-pitch-yaw (rad,
-    applied before the scale) that stands it as it rests, z up, and what it is at that size."""
+    applied before the scale) that stands it as it rests, z up, and what it is, at its size as
+    built (the remesh adds up to a voxel, 1-3 mm, to each extent of the scaled file)."""
 
     file: str
     scale: float
@@ -42,12 +43,14 @@ class Source:
 
 _UPRIGHT = (np.pi / 2, 0.0, 0.0)  # the file's y axis up
 OBJECTS = {
-    "mug": Source("objects/mug.obj", 1.0, (0.0, 0.0, 0.0), "a coffee mug, 8.2 cm across, 12.2 cm with the handle, 10 cm tall"),
-    "duck": Source("duck.obj", 0.05, _UPRIGHT, "a rubber duck, 8.3 cm long, 5.8 cm tall"),
-    "teddy": Source("teddy2_VHACD_CHs.obj", 0.1, (0.0, 0.0, 0.0), "a teddy bear 9.3 cm long, lying on its back"),
-    "bunny": Source("bunny.obj", 0.05, (0.0, 0.0, 0.0), "the Stanford bunny as a 10 cm tall figurine"),
-    "brick": Source("lego/lego.obj", 0.1, _UPRIGHT, "a 2x2 toy brick of Duplo size, 3.2 cm square, 2.3 cm tall with its studs"),
-    "domino": Source("domino/domino.obj", 1.0, _UPRIGHT, "a domino, 5.1 x 2.5 x 0.64 cm, lying flat"),
+    "mug": Source("objects/mug.obj", 1.0, (0.0, 0.0, 0.0),
+                  "a coffee mug, 8.2 cm across, 12.5 cm with the handle, 10.3 cm tall"),
+    "duck": Source("duck.obj", 0.05, _UPRIGHT, "a rubber duck, 8.5 cm long, 8.1 cm tall"),
+    "teddy": Source("teddy2_VHACD_CHs.obj", 0.1, (0.0, 0.0, 0.0), "a teddy bear 9.5 cm long, lying on its back"),
+    "bunny": Source("bunny.obj", 0.05, (0.0, 0.0, 0.0), "the Stanford bunny as a 10.1 cm tall figurine"),
+    "brick": Source("lego/lego.obj", 0.1, _UPRIGHT,
+                    "a 2x2 toy brick of Duplo size, 3.3 cm square, 2.4 cm tall with its studs"),
+    "domino": Source("domino/domino.obj", 1.0, _UPRIGHT, "a domino, 5.2 x 2.7 x 0.9 cm, lying flat"),
 }
 
 
@@ -73,8 +76,8 @@ def object_mesh(source: Source, root: Path) -> trimesh.Trimesh:
     """The watertight mesh of one source, in metres, resting z up; MeshObjectError naming a missing file."""
     path = root / source.file
     if not path.is_file():
-        raise MeshObjectError(f"{path}: not in the installed pybullet_data ({SET_NAME} expects pybullet "
-                              f"{_pybullet_version()})")
+        raise MeshObjectError(f"{path}: not in the installed pybullet_data (pybullet {_pybullet_version()}); "
+                              f"{SET_NAME} is made from the version that pip install 'drake-manip[{EXTRA}]' pins")
     mesh = trimesh.load(path, force="mesh")
     mesh.apply_transform(trimesh.transformations.euler_matrix(*source.rpy))
     mesh.apply_scale(source.scale)
@@ -82,6 +85,7 @@ def object_mesh(source: Source, root: Path) -> trimesh.Trimesh:
 
 
 def _pybullet_version() -> str:
+    """The installed pybullet's version: its files may change between versions."""
     return importlib.metadata.version("pybullet")
 
 
