@@ -30,12 +30,13 @@ from pydrake.systems.analysis import Simulator
 from pydrake.systems.framework import DiagramBuilder
 from scipy.spatial import ConvexHull
 
-from drake_manip import assets
+from drake_manip import assets, pybullet_objects
 from drake_manip.cache import cache_dir
 from drake_manip.cell import plant_config
 from drake_manip.objects import (
     DENSITY_KG_M3, HYDROELASTIC_MARGIN_M, MESH_SET, ObjectSpec, object_color, add_objects, hull_object, object_body,
 )
+from drake_manip.mesh_errors import MeshObjectError
 from drake_manip.robots import offline_parser
 from drake_manip.scenario import PlantSettings, Scenario
 
@@ -48,10 +49,6 @@ COACD_THRESHOLD = 0.08    # CoACD's concavity threshold: coarse, graspable piece
 COACD_MAX_HULLS = 16
 CHECK_TIME_S = 0.4        # simulated time of the contact check (a copy falls onto the other by 0.15 s)
 _CACHE_VERSION = f"1-{MAX_HULL_VERTICES}-{HULL_GRID_M}-{COACD_THRESHOLD}-{COACD_MAX_HULLS}"
-
-
-class MeshObjectError(ValueError):
-    """A mesh file (or folder) that cannot become an object set; the message names the file."""
 
 
 class MeshSkippedWarning(UserWarning):
@@ -80,8 +77,6 @@ class MeshFolder:
         if cfg.set == MESH_SET:
             folder = Path(cfg.meshes_dir)
         else:
-            from drake_manip import pybullet_objects  # imports this module
-
             folder = pybullet_objects.folder()
         density = cfg.density if cfg.density is not None else DENSITY_KG_M3[cfg.set]
         return cls(folder, cfg.scale, density, ee.stroke if ee.type == "parallel_gripper" else None, scenario.plant)

@@ -22,7 +22,7 @@ import numpy as np
 import trimesh
 
 from drake_manip.cache import cache_dir
-from drake_manip.mesh_objects import MeshObjectError
+from drake_manip.mesh_errors import MeshObjectError
 
 SET_NAME = "pybullet_objects"
 EXTRA = "pybullet"        # pip install 'drake-manip[pybullet]'
