@@ -114,8 +114,9 @@ tables:
       rims, places 4 cm clear of the walls) and whose tilted picks tilt only as far as the seal
       cone needs, tested with `--avoid-repeated-failures` (a failed action on an unchanged
       heightmap is not tried again): 19 of 30 held-out runs completed (5 before), places 75.4 % (355
-      of 471; 50.6 % before), picks 52.1 % over all runs' picks (471 of 904): the places were the
-      cell's, the picks are the policy's. The ground-truth policy on that cell picks 54 of 54
+      of 471; 50.6 % before), picks 52.1 % over all runs' picks (471 of 904); on the training items
+      23 of 30 (0 before), places 87.4 % (457 of 523; 71.4 %), picks 54.5 % (523 of 960; 46.8 %):
+      the places were the cell's, the picks are the policy's. The ground-truth policy on that cell picks 54 of 54
       (`results/romannet_suction/suction_oracle_3episodes_a8a5e80.json`), so what is left is the
       learned pick; the weights were trained on the cell before (a retrain on the new one is the
       next step). The column below counts the completed runs' picks only, the dissertation's rule
@@ -124,6 +125,10 @@ tables:
       - label: PAC-RoManNet (`romannet_suction_pac`, 2,000 iterations), training items (--seed 0)
         files: [results/romannet_suction/test_training_items.json]
         expect: {task: suction, seed: 0}
+        dissertation: 96 % (seen)
+      - label: the same weights on the cell of a8a5e80 (candidates inside the bins, lesser tilts), repeats avoided, training items (--seed 0)
+        files: [results/romannet_suction/test_training_items_a8a5e80_avoid_repeats.json]
+        expect: {task: suction, seed: 0, avoid_repeated_failures: true}
         dissertation: 96 % (seen)
       - label: PAC-RoManNet (the same), held-out items (--seed 1)
         files: [results/romannet_suction/test_heldout_items.json]
