@@ -16,7 +16,7 @@ A pick on a tilted face comes in tilted: its request carries the normal of the p
 the heightmap around the pixel (`surface_normal`) turned towards vertical as far as the cup's seal
 cone allows (`approach_normal`), since the cup seals only within that cone (a box lying tilted at
 39° against another had been unpickable from above) and an arm reaching in steeply is often
-blocked on the way down (20 of 36 failed greedy picks in two runs, on faces tilted 44-64°).
+blocked on the way down (CHANGELOG, a8a5e80).
 
 The learner's candidates stay inside the bins (`candidate_region`): picks over a bin's floor, not
 on its walls' rims, and places far enough from the walls that the released object lands inside.
@@ -105,6 +105,7 @@ class SuctionBinPicking(PrimitiveEnv):
         self.bins = list(bins[:2])
         self.bin_workspaces = [self.station.heightmap_workspace(b.name) for b in self.bins]
         self._interiors = [interior_mask(ws, b) for ws, b in zip(self.bin_workspaces, self.bins)]
+        self._place_regions = [interior_mask(ws, b, PLACE_MARGIN) for ws, b in zip(self.bin_workspaces, self.bins)]
         self._source = 0
         self._swaps = 0
         self._swapped = False
@@ -147,9 +148,7 @@ class SuctionBinPicking(PrimitiveEnv):
     def candidate_region(self, primitive: str) -> np.ndarray:
         """Picks (and pushes) over the source bin's floor, places PLACE_MARGIN inside the
         destination's walls (module docstring)."""
-        if primitive == "place":
-            return interior_mask(self.bin_workspaces[1 - self._source], self.destination_bin, PLACE_MARGIN)
-        return self._interiors[self._source]
+        return self._place_regions[1 - self._source] if primitive == "place" else self._interiors[self._source]
 
     def _place_success(self, t: Transition, depth_before: np.ndarray, depth_after: np.ndarray) -> bool:
         table = self.station.scenario.workspace.table_height

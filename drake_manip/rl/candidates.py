@@ -60,7 +60,8 @@ def env_candidates(env: PrimitiveEnv, obs: dict, info: dict) -> np.ndarray:
     for p, primitive in enumerate(PRIMITIVES):
         region = env.candidate_region(primitive)
         if region is not None and mask[p].any():
-            mask[p] = (mask[p] & region) if (mask[p] & region).any() else region
+            inside = mask[p] & region
+            mask[p] = inside if inside.any() else region
     return mask
 
 
