@@ -37,6 +37,7 @@ LINE_STEP = 0.025
 LINE_MAX_JUMP = 0.5          # rad, the most any joint may move between two IK points of a line
 LINE_RESEED_NUDGE = 1e-3     # rad added to every joint of a line step's seed on its second try
 TABLE_CLEARANCE = 0.005
+THIN_OBJECT_HEIGHT = 0.015  # m: a surface lower than this over the table is a thin object's (see thin_pick_clearance)
 PLACE_FINGERTIP_HEIGHT = 0.02  # a place stops with the fingertips this far above the given surface
 FINGERTIP_BELOW_TCP = 0.01
 CARTESIAN_SPEED = 0.4
@@ -110,23 +111,27 @@ class Plan:
     ik_time: float
 
 
-def tcp_height(fingertip_z, z_table: float):
-    """TCP height for fingertips at `fingertip_z`, never closer than TABLE_CLEARANCE to the table
+def tcp_height(fingertip_z, z_table: float, clearance=TABLE_CLEARANCE):
+    """TCP height for fingertips at `fingertip_z`, never closer than `clearance` to the table
     (works on arrays too, for labelling many candidate grasps at once)."""
-    return np.maximum(fingertip_z, z_table + TABLE_CLEARANCE) + FINGERTIP_BELOW_TCP
+    return np.maximum(fingertip_z, z_table + clearance) + FINGERTIP_BELOW_TCP
 
 
 def pick_tcp_height(z_surface, z_table: float, gripper: EndEffectorConfig):
     """Where a pick puts the TCP over a surface at `z_surface`: fingertips `gripper.pick_depth`
     below it or, with `pick_to_mid_height`, at least MID_HEIGHT_MARGIN below half its height above
     the table (fingers closing above a round object's widest part squeeze it out), but never
-    deeper than the finger length less FINGER_ROOT_CLEARANCE."""
+    deeper than the finger length less FINGER_ROOT_CLEARANCE, and no nearer the table than
+    TABLE_CLEARANCE (the gripper's `thin_pick_clearance` on a thin object)."""
     z_surface = np.asarray(z_surface, dtype=float)
     depth = np.full_like(z_surface, gripper.pick_depth)
     if gripper.pick_to_mid_height:
         mid = 0.5 * (z_surface - z_table) + MID_HEIGHT_MARGIN
         depth = np.maximum(depth, np.minimum(mid, gripper.finger_length - FINGER_ROOT_CLEARANCE))
-    return tcp_height(z_surface - depth, z_table)
+    clearance = TABLE_CLEARANCE
+    if gripper.thin_pick_clearance is not None:
+        clearance = np.where(z_surface - z_table < THIN_OBJECT_HEIGHT, gripper.thin_pick_clearance, TABLE_CLEARANCE)
+    return tcp_height(z_surface - depth, z_table, clearance)
 
 
 def R_WT_top_down(theta: float) -> RotationMatrix:

@@ -6,7 +6,7 @@ import pytest
 from drake_manip import planning
 from drake_manip.planning import (CARRY_ACCELERATION, CARRY_SPEED_FRACTION, FINGER_ROOT_CLEARANCE, FINGERTIP_BELOW_TCP,
                                   MID_HEIGHT_MARGIN, MIN_MOVE_S, RELEASE_CLEARANCE, SPEED_FRACTION,
-                                  TABLE_CLEARANCE, MotionPlanner, PlanningError, PrimitiveRequest,
+                                  TABLE_CLEARANCE, THIN_OBJECT_HEIGHT, MotionPlanner, PlanningError, PrimitiveRequest,
                                   pick_tcp_height)
 from drake_manip.scenario import EndEffectorConfig, load_scenario
 from drake_manip.systems.gripper import FINGER_GAINS
@@ -33,6 +33,18 @@ def test_mid_height_picks_close_below_the_equator_of_a_sphere_but_not_on_the_pal
     assert fingertip(flat, gripper) == pytest.approx(TABLE_CLEARANCE)
     heights = np.array([2 * r, tall])  # works on arrays (the dataset labeller)
     np.testing.assert_allclose(fingertip(heights, gripper), [fingertip(2 * r, gripper), fingertip(tall, gripper)])
+
+
+def test_a_thin_object_is_picked_with_the_fingertips_nearer_the_table_where_the_gripper_says():
+    thin = EndEffectorConfig(pick_depth=0.03, pick_to_mid_height=True, thin_pick_clearance=0.002)
+    domino = 0.009  # lying flat
+    assert fingertip(domino, thin) == pytest.approx(0.002)
+    assert fingertip(domino, EndEffectorConfig(pick_depth=0.03)) == pytest.approx(TABLE_CLEARANCE)
+    low_box = THIN_OBJECT_HEIGHT + 0.005  # not thin: the usual clearance
+    assert fingertip(low_box, thin) == pytest.approx(TABLE_CLEARANCE)
+    np.testing.assert_allclose(fingertip(np.array([domino, low_box]), thin), [0.002, TABLE_CLEARANCE])
+    assert load_scenario("grasping_cell").end_effector.thin_pick_clearance == 0.002
+    assert load_scenario("rl_cell").end_effector.thin_pick_clearance is None  # as its weights were trained
 
 
 def test_the_grasping_cells_pick_to_mid_height_and_the_rl_cell_keeps_the_fixed_depth():

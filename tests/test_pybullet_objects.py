@@ -86,6 +86,18 @@ def test_the_isolated_protocol_and_a_romannet_env_take_the_set(domino_only, tmp_
     assert [s.kind for s in env.station.objects] == ["domino", "domino"]
 
 
+@needs_pybullet
+def test_the_depth_baseline_lifts_a_lying_domino(domino_only, tmp_path):
+    """9 mm thin: found at all only since the baseline looks 5 mm up, and held only with the
+    fingertips 2 mm over the table (0 of 10 at 5 mm, 8 of 10 at 2 mm on seeds 1000-1009)."""
+    from drake_manip.scenarios import isolated
+
+    results = isolated.main(["--policy", "baseline", "--runs", "4", "--seed", "1000", "--object-set",
+                             "pybullet_objects", "--out", str(tmp_path / "run")])
+    outcomes = [a["outcome"] for a in results["attempts"]]
+    assert "no grasp" not in outcomes and outcomes.count("in basket") >= 2, outcomes
+
+
 def test_without_pybullet_the_error_names_the_extra(monkeypatch):
     from drake_manip.protocols.settings import check_mesh_folder
 

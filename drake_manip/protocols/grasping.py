@@ -38,6 +38,10 @@ BASKET_RIM_CLEARANCE = 0.02  # m: the held object's lowest possible point above 
 BASKET_PILE_ALLOWANCE = 0.15
 PERCH_HOLD = 1.0  # s: the arm holds still at the perch this long before the object is checked
 PERCHED = "held at perch"  # the outcome of a perch attempt that succeeded
+NO_GRASP = "no grasp"  # the outcome of an attempt whose policy found nothing to grasp
+# m: the baseline grasps the highest blob only if it stands this far above the table (a domino
+# lying flat is 9 mm, so 1 cm left it ungrasped).
+BASELINE_MIN_HEIGHT = 0.005
 
 
 @dc.dataclass
@@ -53,7 +57,7 @@ class Attempt:
     success: bool
     object: str | None
     times: dict
-    outcome: str = ""  # where the lifted object ended: in basket, dropped on table, dropped off table, or not lifted
+    outcome: str = ""  # in basket, dropped on table, dropped off table, not lifted, or no grasp (NO_GRASP)
     recoveries: list = dc.field(default_factory=list)  # drake_manip.snapshot.Recovery as dicts, one per failed simulation
 
     def tried(self) -> list[RobotGrasp]:
@@ -80,8 +84,8 @@ def observed_heightmap(station, context) -> np.ndarray:
 def baseline_policy(station, context) -> list[RobotGrasp]:
     """Top-down grasp across the minor axis of the highest object's blob in the depth heightmap."""
     workspace, hm = station.heightmap_workspace(), observed_heightmap(station, context)
-    if hm.max() < 0.01:
-        raise ValueError("baseline policy: nothing higher than 1 cm in the workspace")
+    if hm.max() < BASELINE_MIN_HEIGHT:
+        raise ValueError(f"baseline policy: nothing higher than {BASELINE_MIN_HEIGHT * 1e3:.0f} mm in the workspace")
     peak = np.unravel_index(np.argmax(hm), hm.shape)
     blobs, _ = ndimage.label(hm > 0.5 * hm[peak])
     rows, cols = np.nonzero(blobs == blobs[peak])
@@ -220,7 +224,7 @@ def attempt_pick_and_place(station, simulator, policy: Policy, policy_name: str,
         candidates = policy(station, context)
     except ValueError as e:
         times["detect"] = time.perf_counter() - t0
-        return Attempt(run, index, policy_name, {}, f"no grasp: {e}", False, False, None, times)
+        return Attempt(run, index, policy_name, {}, f"{NO_GRASP}: {e}", False, False, None, times, NO_GRASP)
     times["detect"] = time.perf_counter() - t0
     t0 = time.perf_counter()
     record = {}
