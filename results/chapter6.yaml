@@ -118,11 +118,18 @@ tables:
       23 of 30 (0 before), places 87.4 % (457 of 523; 71.4 %), picks 54.5 % (523 of 960; 46.8 %):
       the places were the cell's, the picks are the policy's. The ground-truth policy on that cell picks 54 of 54
       (`results/romannet_suction/suction_oracle_3episodes_a8a5e80.json`), so what is left is the
-      learned pick; the weights were trained on the cell before (a retrain on the new one is the
-      next step). The column below counts the completed runs' picks only, the dissertation's rule
-      for clutter.
+      learned pick; the weights were trained on the cell before. Retrained the same way, 2,000
+      iterations on the cell of a8a5e80 (code of 64a39ff, 100 minutes; pick success 56.8 % over
+      its first 500 iterations and 95.0 % over its last 500, 13 of 17 training episodes
+      completed), and shipped as `romannet_suction_pac` (df3bd28), the net completes all 30
+      held-out runs with 95.7 % pick success (534 of 558; places 383 of 535, 71.6 %) and all 30 runs on the training items
+      with 96.2 % (579 of 602; places 507 of 579, 87.6 %): the target is met on the training
+      items and missed by 0.3 points on the held-out ones (the dissertation's 93 % there is
+      beaten). Held-out runs took fewer actions than the ideal 40 (action efficiency 107 %): items
+      reached the destination without their own pick and place, which is not yet broken down. The column below counts the completed runs' picks only, the
+      dissertation's rule for clutter.
     rows:
-      - label: PAC-RoManNet (`romannet_suction_pac`, 2,000 iterations), training items (--seed 0)
+      - label: PAC-RoManNet (weights of 5f76b69, 2,000 iterations on the cell of 5711e0c), training items (--seed 0)
         files: [results/romannet_suction/test_training_items.json]
         expect: {task: suction, seed: 0}
         dissertation: 96 % (seen)
@@ -130,12 +137,20 @@ tables:
         files: [results/romannet_suction/test_training_items_a8a5e80_avoid_repeats.json]
         expect: {task: suction, seed: 0, avoid_repeated_failures: true}
         dissertation: 96 % (seen)
-      - label: PAC-RoManNet (the same), held-out items (--seed 1)
+      - label: PAC-RoManNet (the same weights of 5f76b69), held-out items (--seed 1)
         files: [results/romannet_suction/test_heldout_items.json]
         expect: {task: suction, seed: 1}
         dissertation: 93 % (unseen)
       - label: the same weights on the cell of a8a5e80 (candidates inside the bins, lesser tilts), repeats avoided, held-out items (--seed 1)
         files: [results/romannet_suction/test_heldout_items_a8a5e80_avoid_repeats.json]
+        expect: {task: suction, seed: 1, avoid_repeated_failures: true}
+        dissertation: 93 % (unseen)
+      - label: PAC-RoManNet retrained 2,000 iterations on the cell of a8a5e80 (`romannet_suction_pac`, df3bd28), repeats avoided, training items (--seed 0)
+        files: [results/romannet_suction/test_training_items_retrained_avoid_repeats.json]
+        expect: {task: suction, seed: 0, avoid_repeated_failures: true}
+        dissertation: 96 % (seen)
+      - label: the same retrained weights, repeats avoided, held-out items (--seed 1)
+        files: [results/romannet_suction/test_heldout_items_retrained_avoid_repeats.json]
         expect: {task: suction, seed: 1, avoid_repeated_failures: true}
         dissertation: 93 % (unseen)
 
