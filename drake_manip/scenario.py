@@ -64,8 +64,10 @@ class EndEffectorConfig:
     pick_depth: float = 0.03
     pick_to_mid_height: bool = False
     # On a thin object (its top less than planning.THIN_OBJECT_HEIGHT above the table) a pick's
-    # fingertips go this close to the table (m) rather than planning.TABLE_CLEARANCE: None keeps
-    # TABLE_CLEARANCE everywhere, as the RL cells' shipped weights were trained.
+    # fingertips go this close to the table (m) rather than planning.TABLE_CLEARANCE: at 5 mm a
+    # 9 mm domino slipped out of the 4 mm band at its rounded top edge on every lift (the depth
+    # baseline 0/10, 8/10 at 2 mm, the grasping cells' setting). None keeps TABLE_CLEARANCE
+    # everywhere, as the RL cells' shipped weights were trained.
     thin_pick_clearance: float | None = None
     # Finger pads: rigid (0) or compliant hydroelastic with this modulus in Pa, which holds curved
     # objects grasped off-centre better but kicks a released block sideways (3 cm in the stacking

@@ -11,9 +11,7 @@ end_effector:
   finger_length: 0.06
   max_force: 40.0
   pick_to_mid_height: true  # fingers close below the widest part of round objects
-  # fingertips 2 mm over the table on objects under 15 mm: at 5 mm a 9 mm domino slipped out of
-  # the 4 mm band at its rounded top edge on every lift (depth baseline 0/10, 8/10 at 2 mm)
-  thin_pick_clearance: 0.002
+  thin_pick_clearance: 0.002  # fingertips 2 mm over the table on thin objects (scenario.EndEffectorConfig)
   pad_modulus: 2.0e+6  # Pa: compliant finger pads
 camera:
   width: 640

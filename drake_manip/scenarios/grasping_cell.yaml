@@ -10,9 +10,7 @@ end_effector:
   finger_width: 0.025
   max_force: 60.0
   pick_to_mid_height: true  # fingers close below the widest part of round objects
-  # fingertips 2 mm over the table on objects under 15 mm: at 5 mm a 9 mm domino slipped out of
-  # the 4 mm band at its rounded top edge on every lift (depth baseline 0/10, 8/10 at 2 mm)
-  thin_pick_clearance: 0.002
+  thin_pick_clearance: 0.002  # fingertips 2 mm over the table on thin objects (scenario.EndEffectorConfig)
   pad_modulus: 2.0e+6  # Pa: compliant finger pads
   close_until_still: true  # a pick lifts once the fingers have stopped on the object
   release_until_still: true  # ... and a place retreats once they have opened
