@@ -10,7 +10,8 @@ When no object in play is left in the source bin (and none is held), the bins sw
 observation moves to the new source: `info["bins_swapped"]` marks that step. The task is done
 after `transfers` swaps; it ends early ("objects_lost") if both bins are empty. Progress P is the
 cleared fraction of the source bin's floor (walls masked out); a place succeeds when the object it
-let go lies in the destination bin.
+let go lies in the destination bin. An object dropped outside both bins stays where it fell and
+is left out of the transfers (`info["objects_outside_bins"]`).
 
 A pick on a tilted face comes in tilted: its request carries the normal of the plane fitted to
 the heightmap around the pixel (`surface_normal`) turned towards vertical as far as the cup's seal
@@ -174,4 +175,13 @@ class SuctionBinPicking(PrimitiveEnv):
     def _task_info(self) -> dict:
         return {"source_bin": self.source_bin.name, "swaps": self._swaps, "bins_swapped": self._swapped,
                 "objects_in_source": int(np.count_nonzero(self._in_bin(self.source_bin))),
-                "objects_in_destination": int(np.count_nonzero(self._in_bin(self.destination_bin)))}
+                "objects_in_destination": int(np.count_nonzero(self._in_bin(self.destination_bin))),
+                "objects_outside_bins": self._outside_bins()}
+
+    def _outside_bins(self) -> int:
+        """Objects in play, not held, in neither bin: dropped on the way (a failed place) or thrown
+        out. The task does not bring them back, so each one lowers the actions left to do."""
+        held = np.zeros(len(self._in_play), bool)
+        held[self._held()] = True
+        return int(np.count_nonzero(self._in_play & ~held & ~self._in_bin(self.source_bin)
+                                    & ~self._in_bin(self.destination_bin)))

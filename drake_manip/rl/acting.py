@@ -171,7 +171,7 @@ class Actor:
         candidates = env_candidates(self.env, next_obs, info) if self.config.bootstrap == "candidates" else None
         transition = step_transition(self.agent, obs, prev_q, action, info, reward, next_obs, terminated, candidates)
         self._episode.record(info["primitive"], info["success"], info["done_reason"], info["objects_ejected"],
-                             info["recoveries"])
+                             info["recoveries"], info.get("objects_outside_bins"))
         finished = self._episode if terminated or truncated else None
         if finished is not None:
             self.abandon()

@@ -90,8 +90,15 @@ def run_figures(runs: list[dict], task: str) -> dict:
     s["completed_picks"] = sum(log.picks for log in done)
     s["ejected_per_run"] = s["objects_ejected"] / len(logs) if logs else math.nan
     s["unpicked_per_completed_run"] = (sum(log.ideal_actions - log.successful_picks for log in done) / len(done)
-                                       if done and task in PICK_PER_OBJECT else math.nan)
+                                       if done and task in PICK_PER_OBJECT else outside_bins_per_run(done))
     return s
+
+
+def outside_bins_per_run(done: list[EpisodeLog]) -> float:
+    """Suction's counterpart of "left unpicked": objects outside both bins at the end, per completed
+    run (NaN where the runs do not record it: files written before the env counted them)."""
+    counts = [log.outside_bins for log in done]
+    return sum(counts) / len(counts) if counts and None not in counts else math.nan
 
 
 def _number(value: float, digits: int = 2) -> str:
@@ -285,7 +292,9 @@ def render(manifest: dict, root: Path, figures: Path, doc: Path, write: bool) ->
              "and the files it names; edit those, not this section. \"Left unpicked\" counts, per completed "
              "clutter or arrangements run, the objects that left the workspace without a successful pick "
              "(ideal actions − successful picks: pushed off, or ejected by the contact solve); each such object "
-             "lifts the action efficiency, which can pass 100 %. \"Ejected\" is the contact-solve part of it, per run."]
+             "lifts the action efficiency, which can pass 100 %. For suction bin picking the column counts "
+             "the objects lying outside both bins at the end (dropped by a failed place), which the transfers "
+             "leave out in the same way. \"Ejected\" is the contact-solve part of it, per run."]
     for i, table in enumerate(manifest.get("tables") or []):
         _check_table(table, i)
         head = f"### {table['id']}: {table['title']}"

@@ -66,7 +66,8 @@ def run_greedy_episode(env: PrimitiveEnv, agent: Agent, task: str, seed: int, *,
             unchanged_failure = not (next_info["success"] or next_info["heightmap_changed"])
             failed = failed + [(PRIMITIVES.index(action.primitive), action.row, action.col)] if unchanged_failure else []
         prev_q, obs, info = next_prev_q(agent, action), next_obs, next_info
-        log.record(info["primitive"], info["success"], info["done_reason"], info["objects_ejected"], info["recoveries"])
+        log.record(info["primitive"], info["success"], info["done_reason"], info["objects_ejected"], info["recoveries"],
+                   info.get("objects_outside_bins"))
         done = terminated or truncated
     return log
 

@@ -31,8 +31,9 @@ SIMULATION_FAILED = "simulation_failed"  # the run's simulation raised (not a ta
 class EpisodeLog:
     """One episode: per-step primitive names and success flags, the env's `done_reason` (empty
     while running), the ideal number of actions for the task it started with, the objects the
-    env took out as ejected by the contact solve (`drake_manip.ejection`) and, when its
-    simulation failed, the error Drake raised."""
+    env took out as ejected by the contact solve (`drake_manip.ejection`), for suction bin picking
+    the objects lying outside both bins (None where the env or an older file does not say) and,
+    when its simulation failed, the error Drake raised."""
 
     ideal_actions: int
     primitives: list[str] = field(default_factory=list)
@@ -41,16 +42,18 @@ class EpisodeLog:
     error: str = ""
     ejected: int = 0
     recoveries: list[dict] = field(default_factory=list)  # the env's (drake_manip.recovery), spawn included
+    outside_bins: int | None = None
 
     def record(self, primitive: str, success: bool, done_reason: str = "", ejected: int = 0,
-               recoveries: list[dict] = ()) -> None:
-        """Append one step (and the episode's end reason, when the step ended it; `ejected` and
-        `recoveries` are the env's ejected-object count and failed simulations so far)."""
+               recoveries: list[dict] = (), outside_bins: int | None = None) -> None:
+        """Append one step (and the episode's end reason, when the step ended it; `ejected`,
+        `recoveries` and `outside_bins` are the env's counts after it)."""
         self.primitives.append(primitive)
         self.successes.append(bool(success))
         self.done_reason = done_reason
         self.ejected = int(ejected)
         self.recoveries = list(recoveries)
+        self.outside_bins = None if outside_bins is None else int(outside_bins)
 
     @property
     def actions(self) -> int:
@@ -77,13 +80,14 @@ class EpisodeLog:
         return {"ideal_actions": self.ideal_actions, "primitives": list(self.primitives),
                 "successes": list(self.successes), "done_reason": self.done_reason,
                 "ejected": self.ejected, "recoveries": list(self.recoveries),
+                **({"outside_bins": self.outside_bins} if self.outside_bins is not None else {}),
                 **({"error": self.error} if self.error else {})}
 
     @classmethod
     def from_dict(cls, d: dict) -> EpisodeLog:
         return cls(int(d["ideal_actions"]), list(d["primitives"]), [bool(s) for s in d["successes"]],
                    str(d["done_reason"]), str(d.get("error", "")), int(d.get("ejected", 0)),
-                   list(d.get("recoveries", [])))
+                   list(d.get("recoveries", [])), d.get("outside_bins"))
 
 
 def ideal_actions(task: str, *, objects: int = 0, goal_height: int = 0, transfers: int = 1) -> int:

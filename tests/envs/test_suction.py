@@ -14,7 +14,7 @@ PICK, PLACE = 1, 2
 def test_pick_from_source_then_place_in_destination_swaps_the_bins():
     env = SuctionBinPicking(1, transfers=1)
     obs, info = env.reset(seed=0)
-    assert info["source_bin"] == "source_bin" and info["objects_in_source"] == 1
+    assert info["source_bin"] == "source_bin" and info["objects_in_source"] == 1 and info["objects_outside_bins"] == 0
     (name, p_WO), = info["object_positions"].items()
     row, col = (int(v) for v in env.obs_workspace.cell_of(np.asarray(p_WO)))
     assert obs["depth"][row, col] > FREE_HEIGHT
@@ -35,6 +35,23 @@ def test_pick_from_source_then_place_in_destination_swaps_the_bins():
     floor = interior_mask(env.bin_workspaces[1], destination)
     assert np.count_nonzero(obs["depth"][floor] > FREE_HEIGHT) > 50  # seen in the new source
     assert terminated and not truncated and info["done_reason"] == "task_done"
+    env.close()
+
+
+def test_an_object_on_the_table_between_the_bins_is_counted_outside_them_and_left_out():
+    from pydrake.math import RigidTransform
+
+    env = SuctionBinPicking(1, transfers=1)
+    env.reset(seed=0)
+    plant = env.station.plant
+    table = env.station.scenario.workspace.table_height
+    plant.SetFreeBodyPose(env._plant_context(), env._bodies[0], RigidTransform([0.7, 0.0, table + 0.06]))
+    empty = interior_mask(env.obs_workspace, env.bins[0])
+    row, col = (int(v) for v in np.argwhere(empty)[0])
+    _, _, terminated, _, info = env.step([PICK, row, col, 0])  # nothing there: the object just settles
+    assert not info["success"] and info["objects_outside_bins"] == 1
+    assert info["objects_in_source"] == 0 and info["objects_in_destination"] == 0
+    assert terminated and info["done_reason"] == "objects_lost"
     env.close()
 
 

@@ -12,8 +12,9 @@ from drake_manip.rl.metrics import EpisodeLog, summarize
 HAND_WRITTEN = "# Results\n\nHand-written text that must stay.\n\n## Speed\n\nMore of it.\n"
 
 
-def run(ideal, steps, done="task_done", ejected=0, case=None, index=0) -> dict:
-    log = EpisodeLog(ideal, [p for p, _ in steps], [s for _, s in steps], done, ejected=ejected)
+def run(ideal, steps, done="task_done", ejected=0, case=None, index=0, outside_bins=None) -> dict:
+    log = EpisodeLog(ideal, [p for p, _ in steps], [s for _, s in steps], done, ejected=ejected,
+                     outside_bins=outside_bins)
     return {"case": case, "run": index, **log.to_dict()}
 
 
@@ -40,6 +41,12 @@ def repo(tmp_path):
                     run(3, [("pick", False)] * 10, done="max_failed_attempts", case=2, index=0),
                     run(3, [("pick", True)] * 2, case=2, index=1)]  # one block left unpicked: 150 %
     write_results(tmp_path / "results/arrangements.json", "arrangements", arrangements, num_objects=None)
+    transfer = [("pick", True), ("place", True)]
+    dropped = [("pick", True), ("place", False)]
+    write_results(tmp_path / "results/suction.json", "suction",
+                  [run(4, transfer * 2, index=0, outside_bins=0), run(4, dropped + transfer, index=1, outside_bins=1)],
+                  num_objects=1)
+    write_results(tmp_path / "results/suction_old.json", "suction", [run(4, transfer * 2, index=0)], num_objects=1)
     curve = tmp_path / "results/ablations/a/learning_curve.csv"
     curve.parent.mkdir(parents=True)
     curve.write_text("iteration,action_success,action_efficiency\n1,0.0,0.0\n2,0.5,0.25\n3,0.666667,0.5\n")
@@ -48,6 +55,9 @@ def repo(tmp_path):
             {"label": "toy blocks", "files": ["results/clutter.json"], "expect": {"task": "clutter"},
              "dissertation": "100 / 96.2 / 94.6"},
             {"label": "adversarial", "files": ["results/missing.json"]}]},
+        {"id": "Table 6.4", "title": "suction", "kind": "tasks", "rows": [
+            {"label": "bins", "files": ["results/suction.json"]},
+            {"label": "bins, before the count", "files": ["results/suction_old.json"]}]},
         {"id": "Table 6.2", "title": "arrangements", "kind": "arrangements", "rows": [
             {"label": "RoManNet", "files": ["results/arrangements.json"]}]},
         {"id": "Figure 6.11b", "title": "curves", "kind": "curves", "plot": "curves.png", "rows": [
@@ -86,6 +96,9 @@ def test_tables_are_computed_from_the_runs_and_missing_files_are_not_run(repo):
     assert row(text, "toy blocks") == ["toy blocks", "2/3", "83.3 % (6 picks)", "87.5 %", "0.50", "0.33",
                                        "100 / 96.2 / 94.6", "`results/clutter.json`"]
     assert row(text, "adversarial")[1] == "not run"
+    # suction: the column counts the objects left outside both bins, "–" where a file does not record them
+    assert row(text, "bins")[1:5] == ["2/2", "100.0 % (4 picks)", "100.0 %", "0.50"]
+    assert row(text, "bins, before the count")[4] == "–"
     assert row(text, "RoManNet: case 1")[1:5] == ["2/2", "", "100.0 %", "83.3 %"]
     assert row(text, "RoManNet: case 2")[1:5] == ["1/2", "", "50.0 %", "150.0 %"]
     assert row(text, "RoManNet: all cases")[1:6] == ["3/4", "1 of 2", "75.0 %", "105.6 %", "0.33"]

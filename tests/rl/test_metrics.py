@@ -65,7 +65,10 @@ def test_ejections_and_a_failed_simulation_s_error_are_kept_and_counted():
     thrown = _log(2, [("pick", True), ("pick", True)], "task_done")
     thrown.record("pick", True, "task_done", ejected=1)
     failed = EpisodeLog(2, done_reason="simulation_failed", error="SceneGraph encountered a non-finite value")
-    for log in (thrown, failed):
+    dropped = _log(4, [("pick", True), ("place", False)], "task_done")
+    dropped.record("pick", True, "task_done", outside_bins=1)
+    assert dropped.outside_bins == 1 and "outside_bins" not in thrown.to_dict()
+    for log in (thrown, failed, dropped):
         assert EpisodeLog.from_dict(log.to_dict()) == log
     assert summarize([thrown, failed])["objects_ejected"] == 1
     assert summarize([thrown, failed])["simulation_failures"] == 1
