@@ -172,7 +172,16 @@ tables:
     plot: chapter6_learning_curves.png
     note: >
       Each to 2,500 iterations with the same seed; the trainer's learning_curve.csv (rolling mean
-      action success and action efficiency), kept under results/ablations/.
+      action success and action efficiency over 50 iterations), kept under results/ablations/ with
+      the run's card (command, SHA-256 of the final weights) and its greedy test. Every run:
+      `python training/train_romannet.py --task stacking --goal-height 4 --iterations 2500 --out
+      runs/abl_NAME --checkpoint-every 25 --keep-every 250 --resume --threads 1 --seed 0 --angle-head
+      bins --no-align-picks --no-overlap --reward R --exploration E --network N` (acting and learning in
+      turn, one thread: each run takes one core and replays from its seed; 2026-12-24, code of 949dbc9,
+      two runs side by side, 63 and 67 minutes). The base reward (R = X) never stacks past 2: it is paid
+      for taking the top cube off a 2-stack and for putting it back, and its greedy net does just that
+      (run 0 of the test: 2-1-2-1... for all 30 actions), while TPG's progress term makes that pick a
+      reversal.
     rows:
       - label: TPG + LAE
         file: results/ablations/tpg_lae/learning_curve.csv
@@ -188,6 +197,13 @@ tables:
   - id: "Figure 6.11b, greedy tests"
     title: The ablations' final networks, 30 greedy runs each (stacking, goal 4)
     kind: tasks
+    note: >
+      `python training/evaluate_romannet.py --weights runs/abl_NAME/romannet.safetensors --task stacking
+      --goal-height 4 --runs 30 --seed 0 --no-align-picks --out results/ablations/NAME/test.json`: the
+      final (iteration 2,500) weights, not chosen on these scenes, the net's own pick angle as trained.
+      TPG + LAE completes 30 of 30 at 76.3 % action efficiency, below the shipped stacking weights'
+      87.9 % on the same scenes (Table 6.3, trained 2,000 iterations with the overlap and a pick inset
+      changed mid-run) and the dissertation's 94 %; 34 of its 133 places did not raise the stack.
     rows:
       - label: TPG + LAE
         files: [results/ablations/tpg_lae/test.json]
