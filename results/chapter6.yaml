@@ -126,15 +126,15 @@ tables:
       with 96.2 % (579 of 602; places 507 of 579, 87.6 %): the target is met on the training
       items and missed by 0.3 points on the held-out ones (the dissertation's 93 % there is
       beaten). Held-out runs took fewer actions than the ideal 40 (action efficiency 107 %) because
-      items were lost: the held-out run file was written again on 5bf3fd4, which counts the objects
+      items were lost: both retrained run files were written again on 5bf3fd4, which counts the objects
       left outside both bins (the same 30 seeds, `--workers 1`; every run repeated the kept one action
-      for action), and 123 of the 300 held-out items, 4.1 per run (0-7), ended outside both bins,
+      for action), and 123 of the 300 held-out items, 4.1 per run (0-7), ended outside both bins (on
+      the training items 61 of 300, 2.0 per run),
       which the transfers then leave out, so "completed" there means both sources emptied, not every
       item moved. Where they go (one-off probe of held-out run 0, 5 lost): one fell onto the table
       between the bins 0.4 m from its place, so it dropped off the cup on the carry; three went over
       a wall after places 4-6 cm from it (the place region keeps 4 cm clear); one was left perched on
-      the pile above the rim and later fell out. The training items' runs do not record the count yet (written before 5bf3fd4); they
-      have 2.4 failed places per run against the held-out 5.1. The column below counts the completed runs' picks only, the
+      the pile above the rim and later fell out. (Failed places: 2.4 per run on the training items, 5.1 on the held-out ones.) The column below counts the completed runs' picks only, the
       dissertation's rule for clutter.
     rows:
       - label: PAC-RoManNet (weights of 5f76b69, 2,000 iterations on the cell of 5711e0c), training items (--seed 0)
