@@ -186,7 +186,7 @@ tables:
       runs/abl_NAME --checkpoint-every 25 --keep-every 250 --resume --threads 1 --seed 0 --angle-head
       bins --no-align-picks --no-overlap --reward R --exploration E --network N` (acting and learning in
       turn, one thread: each run takes one core and replays from its seed; 2026-12-24, code of 949dbc9,
-      two runs side by side, 63 and 67 minutes). The base reward (R = X) never stacks past 2: it is paid
+      two runs at a time, 63-67 minutes each). The base reward (R = X) never stacks past 2: it is paid
       for taking the top cube off a 2-stack and for putting it back, and its greedy net does just that
       (run 0 of the test: 2-1-2-1... for all 30 actions), while TPG's progress term makes that pick a
       reversal.
@@ -211,7 +211,7 @@ tables:
       final (iteration 2,500) weights, not chosen on these scenes, the net's own pick angle as trained.
       TPG + LAE completes 30 of 30 at 76.3 % action efficiency, below the shipped stacking weights'
       87.9 % on the same scenes (Table 6.3, trained 2,000 iterations with the overlap and a pick inset
-      changed mid-run) and the dissertation's 94 %; 34 of its 133 places did not raise the stack.
+      changed mid-run) and the dissertation's 94 %; 34 of its 133 places did not raise the stack. TP + LAE (the progress reward R = W·X·P, its label on the action pixel alone, without TPG's Gaussian spread) completes 28 of 30 at 73.8 %, with 95.4 % picks.
     rows:
       - label: TPG + LAE
         files: [results/ablations/tpg_lae/test.json]
