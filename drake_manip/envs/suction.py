@@ -173,15 +173,12 @@ class SuctionBinPicking(PrimitiveEnv):
         return ""
 
     def _task_info(self) -> dict:
+        """The bins' roles and counts; `objects_outside_bins` are those in play, not held, in neither
+        bin (dropped on the way or thrown out), which the transfers leave out."""
+        in_source, in_destination = self._in_bin(self.source_bin), self._in_bin(self.destination_bin)
+        outside = self._in_play & ~in_source & ~in_destination
+        outside[self._held()] = False
         return {"source_bin": self.source_bin.name, "swaps": self._swaps, "bins_swapped": self._swapped,
-                "objects_in_source": int(np.count_nonzero(self._in_bin(self.source_bin))),
-                "objects_in_destination": int(np.count_nonzero(self._in_bin(self.destination_bin))),
-                "objects_outside_bins": self._outside_bins()}
-
-    def _outside_bins(self) -> int:
-        """Objects in play, not held, in neither bin: dropped on the way (a failed place) or thrown
-        out. The task does not bring them back, so each one lowers the actions left to do."""
-        held = np.zeros(len(self._in_play), bool)
-        held[self._held()] = True
-        return int(np.count_nonzero(self._in_play & ~held & ~self._in_bin(self.source_bin)
-                                    & ~self._in_bin(self.destination_bin)))
+                "objects_in_source": int(np.count_nonzero(in_source)),
+                "objects_in_destination": int(np.count_nonzero(in_destination)),
+                "objects_outside_bins": int(np.count_nonzero(outside))}
