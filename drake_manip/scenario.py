@@ -125,6 +125,9 @@ class CameraConfig:
     #: GR-ConvNet sees only the table and what stands on it (`camera.table_mask`): a camera that
     #: also sees the robot (the Baxter bench's, over the shoulder) found its grasps on the robot.
     mask_off_table: bool = False
+    #: GR-ConvNet sees the images re-rendered from a virtual camera straight above the workspace
+    #: centre at the grasping cell's height (`virtual_view`): the view its weights were trained on.
+    top_down_view: bool = False
 
 
 @dc.dataclass

@@ -56,6 +56,7 @@ from drake_manip.systems.heightmap import HeightmapSystem
 from drake_manip.systems.object_poses import ObjectPoses
 from drake_manip.systems.planner import PrimitivePlanner
 from drake_manip.systems.suction import SuctionCup, SuctionTarget
+from drake_manip.virtual_view import TOP_DOWN_HEIGHT, VirtualCamera
 
 RENDERER = "vtk"
 DROP_BOX_HEIGHT = 0.3  # taller than the pile of dropped objects, so none escapes over the walls
@@ -249,12 +250,14 @@ class Station:
         color, depth = heightmap_port_names(bins[0])
         return self.diagram.GetOutputPort(color).Eval(context), self.diagram.GetOutputPort(depth).Eval(context)
 
-    def image_crop(self, margin: float = 0.02) -> tuple[int, int, int]:
-        """The square (top, left, size) of the camera image that covers the workspace bounds."""
+    def image_crop(self, margin: float = 0.02, X_WC: RigidTransform | None = None) -> tuple[int, int, int]:
+        """The square (top, left, size) of the camera image that covers the workspace bounds; with
+        `X_WC`, of the image a camera of the same intrinsics takes from there."""
         ws = self.scenario.workspace
+        X_CW = (self.X_WC if X_WC is None else X_WC).inverse()
         corners = [[x, y, ws.table_height] for x in (ws.bounds_min[0] - margin, ws.bounds_max[0] + margin)
                    for y in (ws.bounds_min[1] - margin, ws.bounds_max[1] + margin)]
-        p_C = np.array([self.X_WC.inverse().multiply(np.array(c)) for c in corners])
+        p_C = np.array([X_CW.multiply(np.array(c)) for c in corners])
         c = self.camera_info
         u = c.focal_x() * p_C[:, 0] / p_C[:, 2] + c.center_x()
         v = c.focal_y() * p_C[:, 1] / p_C[:, 2] + c.center_y()
@@ -263,6 +266,14 @@ class Station:
         left = int(np.clip(round(u.mean() - size / 2), 0, c.width() - size))
         top = int(np.clip(round(v.mean() - size / 2), 0, c.height() - size))
         return top, left, size
+
+    def top_down_pose(self) -> RigidTransform:
+        """X_WV of the virtual camera GR-ConvNet looks through with `camera.top_down_view`: above
+        the workspace centre at virtual_view.TOP_DOWN_HEIGHT, its image oriented as the grasping
+        cell's camera (world +x at the top)."""
+        ws = self.scenario.workspace
+        center = [*((np.array(ws.bounds_min) + np.array(ws.bounds_max)) / 2), ws.table_height]
+        return look_at(np.add(center, [0.0, 0.0, TOP_DOWN_HEIGHT]), center, [1.0, 0.0, 0.0])
 
     def spawn_region(self) -> tuple[np.ndarray, np.ndarray]:
         """The xy rectangle objects are dropped over (drop box footprint, or the configured one)."""
@@ -456,8 +467,15 @@ def _connect_grasp_detector(builder, station: Station, detector, camera: dict) -
 
     ws = station.scenario.workspace
     table = (ws.table_xy(), ws.table_height) if station.scenario.camera.mask_off_table else None
-    system = builder.AddNamedSystem("grasp_detector", GraspDetectorSystem(
-        detector, station.intrinsics().K, crop=station.image_crop(), table=table))
+    K = station.intrinsics().K
+    crop, view = station.image_crop(), None
+    if station.scenario.camera.top_down_view:
+        X_WV = station.top_down_pose()
+        crop = station.image_crop(X_WC=X_WV)
+        view = VirtualCamera(K, X_WV.GetAsMatrix4(), (station.camera_info.height(), station.camera_info.width()),
+                             unseen_depth=TOP_DOWN_HEIGHT)  # unseen: the table, straight below
+    system = builder.AddNamedSystem("grasp_detector", GraspDetectorSystem(detector, K, crop=crop, table=table,
+                                                                          view=view))
     for name, port in camera.items():
         builder.Connect(port, system.GetInputPort(name))
     builder.ExportOutput(system.GetOutputPort("grasp"), "grasp")

@@ -11,6 +11,7 @@ from pydrake.systems.sensors import ImageDepth32F, ImageRgba8U
 from drake_manip.camera import table_mask
 from drake_manip.grasp import RobotGrasp, image_to_robot
 from drake_manip.models.inference import GraspDetector
+from drake_manip.virtual_view import VirtualCamera
 
 
 class GraspDetectorSystem(LeafSystem):
@@ -22,14 +23,18 @@ class GraspDetectorSystem(LeafSystem):
     network runs in a cache entry that depends only on the inputs: when a grasp is asked for,
     once per new image, never on simulator steps alone. With `table` ((min xy, max xy), z) the
     network sees only the table and what stands on it (`camera.table_mask`): elsewhere the depth
-    is inpainted and the colour is the median of the table's.
+    is inpainted and the colour is the median of the table's. With a `view` (VirtualCamera) it
+    sees the images re-rendered from that camera, `crop` is a crop of those, and its grasps map
+    back through it.
     """
 
     def __init__(self, detector: GraspDetector, K: np.ndarray, *, crop: tuple[int, int, int] | None = None,
-                 top_k: int = 5, min_distance: int = 20, threshold: float = 0.2, table=None):
+                 top_k: int = 5, min_distance: int = 20, threshold: float = 0.2, table=None,
+                 view: VirtualCamera | None = None):
         super().__init__()
         self._detector = detector
         self._table = table
+        self._view = view
         self._K = np.asarray(K, dtype=float)
         self._crop = crop
         self._peaks = dict(max_grasps=top_k, min_distance=min_distance, threshold_abs=threshold)
@@ -60,13 +65,17 @@ class GraspDetectorSystem(LeafSystem):
             keep = table_mask(depth, self._K, X_WC.GetAsMatrix4(), lo, hi, z_table)
             depth = np.where(keep, depth, np.nan)
             rgb = np.where(keep[..., None], rgb, np.median(rgb[keep], axis=0).astype(np.uint8))
+        K = self._K
+        if self._view is not None:
+            rgb, depth = self._view.render(rgb, depth, K, X_WC.GetAsMatrix4())
+            K, X_WC = self._view.K, RigidTransform(self._view.X_WV)
         prediction = self._detector.predict(rgb, depth, self._crop)
         image_grasps = [prediction.best_grasp()] + prediction.grasps(**self._peaks)
         grasps: list[RobotGrasp] = []
         for g in image_grasps:
             if g.depth is None or not np.isfinite(g.depth):
                 continue
-            robot = image_to_robot(g, self._K, X_WC)
+            robot = image_to_robot(g, K, X_WC)
             if not any(np.linalg.norm(robot.p_RG - other.p_RG) < 1e-6 for other in grasps):
                 grasps.append(robot)
         if not grasps:

@@ -1,4 +1,5 @@
-"""GraspDetectorSystem with the shipped GR-ConvNet weights on a rendered grasping cell with one box."""
+"""GraspDetectorSystem with the shipped GR-ConvNet weights on a rendered grasping cell with one box,
+and on the Baxter bench, whose slanted camera the detector sees through a top-down virtual one."""
 
 import math
 
@@ -16,13 +17,13 @@ BOX_SEED = 214
 BOX_SIZE = np.array([0.1310, 0.0480, 0.0450])
 
 
-@pytest.fixture(scope="module")
-def station():
+def box_station(preset: str):
+    """The preset's station with the one household box of BOX_SEED and the shipped GR-ConvNet."""
     from drake_manip.models.inference import GraspDetector
     from drake_manip.models.weights import load_grconvnet
     from drake_manip.protocols.settings import DEFAULT_AVERAGE_HALF_TURN, DEFAULT_WEIGHTS
 
-    scenario = load_scenario("grasping_cell")
+    scenario = load_scenario(preset)
     scenario.objects.set, scenario.objects.count, scenario.objects.seed = "household", 1, BOX_SEED
     scenario.objects.drop_box = False
     station = build_station(scenario, with_planner=True,
@@ -32,6 +33,11 @@ def station():
     assert spec.kind == "box" and spec.half_height == pytest.approx(BOX_SIZE[2] / 2 + 0.001, abs=2e-4), (
         "objects.make_objects no longer draws the box this test expects from seed 214")
     return station
+
+
+@pytest.fixture(scope="module")
+def station():
+    return box_station("grasping_cell")
 
 
 POSES = [((0.52, -0.03), 30.0), ((0.46, 0.05), -75.0)]
@@ -60,3 +66,15 @@ def test_the_best_grasp_closes_across_the_short_side_on_the_top_face(station, p_
 def test_the_best_grasp_is_within_1_cm_of_the_box_centre(station, p_WB_xy, yaw_deg):
     grasp, p_WB, _ = best_grasp(station, p_WB_xy, yaw_deg)
     assert np.linalg.norm(grasp.p_RG[:2] - p_WB[:2]) < 0.01
+
+
+@pytest.mark.parametrize("p_WB_xy, yaw_deg", [((0.72, -0.15), 30.0), ((0.42, -0.38), -60.0)])
+def test_on_the_baxter_bench_the_far_and_near_box_are_grasped_across_the_short_side(p_WB_xy, yaw_deg):
+    # The far corner is 1.3 m from the slanted camera: seen as it is, the shipped weights found no
+    # grasp there; re-rendered from 0.75 m straight above (camera.top_down_view) they do.
+    station = box_station("baxter_bench")
+    assert station.scenario.camera.top_down_view
+    grasp, p_WB, yaw = best_grasp(station, p_WB_xy, yaw_deg)
+    assert angle_difference(grasp.yaw, yaw + math.pi / 2) < math.radians(20)
+    assert grasp.p_RG[2] == pytest.approx(station.scenario.workspace.table_height + BOX_SIZE[2], abs=0.01)
+    assert np.linalg.norm(grasp.p_RG[:2] - p_WB[:2]) < BOX_SIZE[0] / 4  # on its middle half
