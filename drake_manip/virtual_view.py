@@ -19,8 +19,9 @@ from drake_manip.camera import back_project, transform_points
 #: Height (m) of the virtual top-down camera above the table: the grasping cell's camera, whose
 #: images the shipped GR-ConvNet weights were trained on.
 TOP_DOWN_HEIGHT = 0.75
-#: Rounds of hole filling: a pixel no point lands on takes the mean of its filled neighbours,
-#: enough to close the gaps between the samples of a camera up to about 3x farther away.
+#: Rounds of gap filling (a pixel no point lands on takes the mean of its filled neighbours):
+#: two close gaps up to 4 pixels wide. The Baxter camera's samples at the far corner of its
+#: workspace (1.4 m away, seen at 39 degrees to the table) land about 3 virtual pixels apart.
 FILL_ROUNDS = 2
 
 
