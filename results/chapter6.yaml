@@ -185,8 +185,10 @@ tables:
       `python training/train_romannet.py --task stacking --goal-height 4 --iterations 2500 --out
       runs/abl_NAME --checkpoint-every 25 --keep-every 250 --resume --threads 1 --seed 0 --angle-head
       bins --no-align-picks --no-overlap --reward R --exploration E --network N` (acting and learning in
-      turn, one thread: each run takes one core and replays from its seed; 2026-12-24, code of 949dbc9,
-      two runs at a time, 63-67 minutes each). The base reward (R = X) never stacks past 2: it is paid
+      turn, one thread: each run takes one core and replays from its seed; 2026-12-24, two runs at a
+      time; TPG + LAE, TP + LAE and the base reward on the code of 949dbc9, 63-67 minutes each; TPG +
+      epsilon-greedy and PAC-RoManNet stopped at checkpoints 825 and 800 and resumed on a73e15c and
+      after, which change no stacking code, with a third job on the cores). The base reward (R = X) never stacks past 2: it is paid
       for taking the top cube off a 2-stack and for putting it back, and its greedy net does just that
       (run 0 of the test: 2-1-2-1... for all 30 actions), while TPG's progress term makes that pick a
       reversal.
@@ -212,6 +214,12 @@ tables:
       TPG + LAE completes 30 of 30 at 76.3 % action efficiency, below the shipped stacking weights'
       87.9 % on the same scenes (Table 6.3, trained 2,000 iterations with the overlap and a pick inset
       changed mid-run) and the dissertation's 94 %; 34 of its 133 places did not raise the stack. TP + LAE (the progress reward R = W·X·P, its label on the action pixel alone, without TPG's Gaussian spread) completes 28 of 30 at 73.8 %, with 95.4 % picks.
+      TPG + epsilon-greedy completes 30 of 30 at 78.3 %, two points above TPG + LAE on these scenes
+      (the dissertation has LAE ahead); its training curve sits lower (12 % rolling efficiency at the
+      end, against 84 %): its schedule (VPG's, 0.5 · 0.9998^t) still explores 30 % of the actions at
+      iteration 2,500, and the curve counts the exploring actions. PAC-RoManNet (TPG + LAE) completes
+      29 of 30 at 76.8 %, level with RoManNet's 76.3 %, with 95.7 % picks. Each ablation is one
+      seed, so differences of a few points between the TPG and TP runs are not established.
     rows:
       - label: TPG + LAE
         files: [results/ablations/tpg_lae/test.json]
