@@ -14,8 +14,11 @@ CUBE = 0.05
 
 
 def _one_cube(preset: str):
+    """The preset with one cube and no depth noise: these tests check the rendered geometry to the
+    millimetre, and the Baxter bench's D415-like noise is 4 mm at 1.2 m (tests/systems/test_depth_noise.py)."""
     scenario = load_scenario(preset)
     scenario.objects.set, scenario.objects.count, scenario.objects.drop_box = "cubes", 1, False
+    scenario.camera.depth_noise = "none"
     return scenario
 
 
