@@ -162,6 +162,10 @@ class WorkspaceConfig:
         return ([c - d / 2 for c, d in zip(self.table_center_xy, self.table_size)],
                 [c + d / 2 for c, d in zip(self.table_center_xy, self.table_size)])
 
+    def center_xy(self) -> list[float]:
+        """The workspace bounds' centre (x, y)."""
+        return [(lo + hi) / 2 for lo, hi in zip(self.bounds_min, self.bounds_max)]
+
     def capacity(self) -> int:
         """How many objects fit side by side within the workspace bounds (OBJECT_FOOTPRINT_M2 each):
         more could only pile up, and a cell asked for more spends minutes dropping them."""

@@ -272,7 +272,7 @@ class Station:
         the workspace centre at virtual_view.TOP_DOWN_HEIGHT, its image oriented as the grasping
         cell's camera (world +x at the top)."""
         ws = self.scenario.workspace
-        center = [*((np.array(ws.bounds_min) + np.array(ws.bounds_max)) / 2), ws.table_height]
+        center = [*ws.center_xy(), ws.table_height]
         return look_at(np.add(center, [0.0, 0.0, TOP_DOWN_HEIGHT]), center, [1.0, 0.0, 0.0])
 
     def spawn_region(self) -> tuple[np.ndarray, np.ndarray]:
@@ -291,7 +291,7 @@ def heightmap_workspaces(scenario: Scenario) -> dict[str | None, Workspace]:
     dissertation's 0.448 m square centred on the scenario's workspace, and that square recentred
     on each bin with heights from its floor."""
     ws = scenario.workspace
-    center = (np.array(ws.bounds_min) + np.array(ws.bounds_max)) / 2
+    center = ws.center_xy()
     size = 0.448
     main = Workspace(float(center[0] - size / 2), float(center[1] - size / 2), size=size, z_table=ws.table_height)
     return {None: main, **{b.name: main.recentred(b.center_xy, ws.table_height + b.wall) for b in ws.bins}}
@@ -367,7 +367,7 @@ def build_station(scenario: Scenario, *, with_planner: bool = False, grasp_detec
     drop_box = None
     if cfg.drop_box and specs:
         ws = scenario.workspace
-        center = (np.array(ws.bounds_min) + np.array(ws.bounds_max)) / 2
+        center = ws.center_xy()
         (drop_box,) = offline_parser(plant).AddModelsFromString(objects.drop_box_sdf(
             drop_box_inner_size(scenario), DROP_BOX_HEIGHT, p_WB=[*center, ws.table_height + 0.001]), "sdf")
     if before_finalize is not None:

@@ -14,7 +14,7 @@ import dataclasses
 import cv2
 import numpy as np
 
-from drake_manip.camera import back_project, transform_points
+from drake_manip.camera import back_project, project, transform_points
 
 #: Height (m) of the virtual top-down camera above the table: the grasping cell's camera, whose
 #: images the shipped GR-ConvNet weights were trained on.
@@ -47,11 +47,10 @@ class VirtualCamera:
         p_W = transform_points(np.asarray(X_WC, dtype=float), back_project(depth, K)).reshape(-1, 3)
         p_V = transform_points(np.linalg.inv(np.asarray(self.X_WV, dtype=float)), p_W)
         colour = rgb[..., :3].reshape(-1, 3)
-        with np.errstate(invalid="ignore", divide="ignore"):
-            z = p_V[:, 2]
-            u = np.rint(self.K[0, 0] * p_V[:, 0] / z + self.K[0, 2])
-            v = np.rint(self.K[1, 1] * p_V[:, 1] / z + self.K[1, 2])
-            seen = np.isfinite(z) & (z > 0) & (u >= 0) & (u < width) & (v >= 0) & (v < height)
+        z = p_V[:, 2]
+        u, v = np.rint(project(p_V, self.K)).T  # NaN for invalid depth and points behind the camera
+        with np.errstate(invalid="ignore"):
+            seen = (u >= 0) & (u < width) & (v >= 0) & (v < height)
         pixel = v[seen].astype(np.int64) * width + u[seen].astype(np.int64)
         z, colour = z[seen], colour[seen]
         order = np.lexsort((z, pixel))  # by pixel, nearest first: a deterministic z-buffer

@@ -182,7 +182,7 @@ def board_targets(scenario: Scenario, grid: tuple[int, int, int], rng: np.random
     middle), in serpentine order so that each IK starts near the last, the board facing up with a
     random roll, pitch and yaw of up to MAX_TILT."""
     ws = scenario.workspace
-    center = (np.array(ws.bounds_min) + np.array(ws.bounds_max)) / 2
+    center = ws.center_xy()
     steps = [np.linspace(-1, 1, n) if n > 1 else np.zeros(1) for n in grid]
     xs = center[0] + GRID_HALF_SPAN[0] * steps[0]
     ys = center[1] + GRID_HALF_SPAN[1] * steps[1]
